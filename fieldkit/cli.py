@@ -393,6 +393,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
         print(f"error rate: {curves.definition}")
         print(f"wrote {out}")
         return 0
+    if args.study_command == "limits":
+        from fieldkit.control.limits import limits_report
+
+        print(limits_report(args.actuator))
+        return 0
     if args.study_command == "fig5":
         from fieldkit.control.tracking import fig5_study
 
@@ -412,7 +417,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _add_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "study",
-        help="run one of the paper's simulation studies (Tables 3, 4, Figs. 5, 8)",
+        help="run a simulation study: Tables 3, 4, Figs. 5, 8, or the controller's limits",
         description="Run one simulation study and print it beside the paper's numbers.",
     )
     ssub = p.add_subparsers(dest="study_command", metavar="STUDY")
@@ -448,6 +453,15 @@ def _add_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     f8.add_argument("--actuator", choices=("valve", "ideal"), default="ideal")
     f8.add_argument("--out", required=True, metavar="FIG8.json")
     f8.set_defaults(handler=_cmd_study)
+    lim = ssub.add_parser(
+        "limits",
+        help="what bounds the fuzzy controller: sampled inertial loop, damper, universe",
+        description="The stability bound of the sampled inertial term (closed form, linearised "
+        "plant, nonlinear plant), a roll-channel gain scan and the spread of J over the "
+        "fixed, classic and FNN universes; training roads only (fieldkit.control.limits).",
+    )
+    lim.add_argument("--actuator", choices=("valve", "ideal"), default="ideal")
+    lim.set_defaults(handler=_cmd_study)
 
 
 def _add_cluster_options(p: argparse.ArgumentParser) -> None:

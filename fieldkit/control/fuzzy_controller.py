@@ -45,6 +45,7 @@ there); the kernel state is the observer's slice and a tick counter.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -61,6 +62,7 @@ from fieldkit.control.fuzzy_kernel import (
     P_CEQ,
     P_CONS,
     P_E,
+    P_F_MAX,
     P_FNN,
     P_GAMMA,
     P_NCH,
@@ -138,6 +140,10 @@ class FuzzyController(Controller):
         Name shown in tables (``name``).
     rate_hz
         Control rate [Hz].
+    f_max_n
+        Own saturation of each corner command [N] (inf: only the actuator limits); the
+        shipped controllers take the peers' start-up guard
+        (:func:`fieldkit.control.linear_tune.force_limit`).
     """
 
     observer: np.ndarray
@@ -152,6 +158,7 @@ class FuzzyController(Controller):
     gamma: float = 0.0
     label: str = "ts-fixed"
     rate_hz: float = 1000.0
+    f_max_n: float = math.inf
 
     def __post_init__(self) -> None:
         if self.universe not in UNIVERSES:
@@ -174,6 +181,8 @@ class FuzzyController(Controller):
                     "(train one with fieldkit.control.training.train)"
                 )
             object.__setattr__(self, "fnn_theta", np.asarray(self.fnn_theta, dtype=float))
+        if not (self.f_max_n > 0.0):
+            raise ParameterError(f"f_max_n = {self.f_max_n!r} must be > 0 [N] (inf: no limit)")
         if not (0.0 <= self.gamma <= 1.5):
             raise ParameterError(f"gamma = {self.gamma!r} must lie in [0, 1.5]")
         if not np.isfinite(self.c_eq_nspm) or self.c_eq_nspm < 0.0:
@@ -206,6 +215,7 @@ class FuzzyController(Controller):
             self.alpha.eps2,
         ]
         p[P_GAMMA] = self.gamma
+        p[P_F_MAX] = 1e300 if math.isinf(self.f_max_n) else float(self.f_max_n)
         p[P_OBS_LEN] = float(observer_state_size(obs))
         nch = 3 if self.allocation == "body" else 4
         p[P_NCH] = float(nch)
@@ -234,6 +244,7 @@ class FuzzyController(Controller):
             "universe": self.universe,
             "allocation": self.allocation,
             "gamma": self.gamma,
+            "f_max_n": None if math.isinf(self.f_max_n) else self.f_max_n,
             "c_eq_nspm": self.c_eq_nspm,
             "geometry_m": list(self.geometry),
             "scales": [{"acc": s.acc, "vel": s.vel, "force": s.force} for s in self.scales],

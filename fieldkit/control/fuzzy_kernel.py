@@ -5,8 +5,9 @@ without importing the controller base class (which itself imports ``kernels``).
 
 Parameter layout (offsets ``P_*``): universe mode (0 fixed, 1 classic, 2 FNN), allocation
 (0 corner, 1 body), ``E``, ``C``, classic ``tau1, eps1, tau2, eps2``, damper compensation
-``gamma``, observer state length, channel count, per channel (acc scale, vel scale, force
-scale), per corner ``c_eq`` [N s/m], the 4 x 3 force split, 49 x 3 consequents, 126 FNN
+``gamma``, observer state length, channel count, the own force limit [N], per channel
+(acc scale, vel scale, force scale), per corner ``c_eq`` [N s/m], the 4 x 3 force split,
+49 x 3 consequents, 126 FNN
 parameters, then the packed observer. The observer's slice of the state is ``s[0:n_obs]``,
 then one tick counter ``s[n_obs]``, then the FNN's scratch (:data:`~fieldkit.control.fnn.
 FNN_WORK` floats, no meaning between ticks): the step allocates nothing.
@@ -52,6 +53,7 @@ P_ALPHA = 4  # tau1, eps1, tau2, eps2
 P_GAMMA = 8
 P_OBS_LEN = 9
 P_NCH = 10
+P_F_MAX = 11  # own saturation of each corner command [N] (1e300: none)
 P_SCALE = 12  # 4 channels x (acc scale, vel scale, force scale)
 P_CEQ = 24  # 4 corners, linear-equivalent strut damping [N s/m]
 P_SPLIT = 28  # 4 x 3 body-to-corner force split, row-major
@@ -157,6 +159,9 @@ def fuzzy_step(
     if gamma != 0.0:
         for i in range(4):
             u[i] += gamma * p[P_CEQ + i] * s[OBS_DEFL_RATE + i]
+    f_max = p[P_F_MAX]
+    for i in range(4):
+        u[i] = min(max(u[i], -f_max), f_max)
     observer_set_input(s, 0, u)
     d[D_ALPHA1] = a1
     d[D_ALPHA2] = a2

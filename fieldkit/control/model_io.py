@@ -74,6 +74,7 @@ def controller_from_dict(doc: dict[str, Any], source: str = "<dict>") -> FuzzyCo
             fnn_theta=None if theta is None else np.asarray(theta, dtype=float),
             allocation=str(c["allocation"]),
             gamma=float(c["gamma"]),
+            f_max_n=float("inf") if c.get("f_max_n") is None else float(c["f_max_n"]),
             label=str(c["name"]),
             rate_hz=float(c["rate_hz"]),
         )

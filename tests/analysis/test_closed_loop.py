@@ -45,11 +45,12 @@ def test_true_road_reproduces_the_recorded_runs(runs: dict[str, Synthetic]) -> N
     tab = out.table
     for s in BODY_SIGNALS:
         # the same plant on the same road (200 Hz samples, re-interpolated, and its own
-        # start-up) against the recorded run: RMS within 5 %, noise in the measured
-        # channels (0.05 m/s^2 on ~1 m/s^2) included
+        # start-up) against the recorded run: RMS within 6 %, noise in the measured
+        # channels included (about 0.05 on the controlled roll's 0.17 rad/s^2 RMS: +4.5 %
+        # in quadrature on its own)
         for name in ("passive", K):
             assert tab.loc[name, f"pred_rms_{s}"] == pytest.approx(
-                tab.loc[name, f"meas_rms_{s}"], rel=0.05
+                tab.loc[name, f"meas_rms_{s}"], rel=0.06
             )
     assert (tab.loc["passive", [f"pred_improvement_{s}_pct" for s in BODY_SIGNALS]] == 0).all()
 

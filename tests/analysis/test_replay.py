@@ -55,10 +55,11 @@ def test_replay_at_the_controller_rate_reproduces_the_loop(at_rate: Synthetic) -
     assert m["within_tolerance"] > 0.95
     assert abs(m["lag_s"]) < 1e-3
     # the nearest other controller, bp-ts (the same rule base trained by BP alone),
-    # replayed on the same record: 7.8 % RMS, r = 0.997: outside the bounds above
+    # replayed on the same record: 5.0 % RMS, r = 0.9988, 90.9 % within 1 V (own: 2.4 %,
+    # r = 0.9997, 98.1 %): outside the bounds above
     other = replay_open_loop(at_rate.run, "bp-ts", PLANT).agreement().loc["mean"]
-    assert relative_error(other) > 0.06
-    assert other["within_tolerance"] < 0.85
+    assert relative_error(other) > 0.04
+    assert other["within_tolerance"] < 0.95
 
 
 def test_same_controller_agrees_without_noise(clean: Synthetic) -> None:
@@ -66,17 +67,19 @@ def test_same_controller_agrees_without_noise(clean: Synthetic) -> None:
     # at 200 Hz the replay misses what the record cannot carry: the fuzzy rules take the
     # measured accelerations directly, and under the retuned controller 2 % of their
     # power (4 % of the force command's) lies above the record's 100 Hz Nyquist frequency;
-    # linear interpolation back to 500 Hz also damps 50-100 Hz. Measured 17.5 % RMS
-    # (2.27 V on 12.9 V), r = 0.986 (the test above shows the code itself is exact);
-    # a controller of another family is far outside (ts-fixed 67 %, r = 0.79; lqr 62 %,
-    # r = 0.79). bp-ts and vu-ts (19 %, r = 0.983) are not separable at this rate.
+    # linear interpolation back to 500 Hz also damps 50-100 Hz. Measured 12.6 % RMS
+    # (1.67 V on 13.2 V), r = 0.992 (the test above shows the code itself is exact);
+    # a controller of another family is far outside (lqr 42 %, r = 0.91; skyhook 79 %,
+    # r = 0.67). bp-ts, vu-ts and ts-fixed (13-16 %, r > 0.987) are not separable at this
+    # rate: since the prescan of the tuning the fixed universe lies within 0.1 % of J of
+    # the variable one (fieldkit study limits --actuator valve).
     assert relative_error(m) < 0.22
     assert m["correlation"] > 0.98
     assert abs(m["lag_s"]) < 2e-3
-    for name in ("ts-fixed", "lqr"):
+    for name in ("lqr", "skyhook"):
         other = replay_open_loop(clean.run, name, PLANT).agreement().loc["mean"]
-        assert relative_error(other) > 0.5
-        assert other["correlation"] < 0.9
+        assert relative_error(other) > 0.35
+        assert other["correlation"] < 0.95
 
 
 def test_same_controller_agrees_with_sensor_noise(noisy: Synthetic) -> None:

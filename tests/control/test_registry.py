@@ -45,6 +45,7 @@ def _python_step(c: FuzzyController, s: np.ndarray, y: np.ndarray) -> np.ndarray
         gen.append(sc.force * y_n / 5.0)
     u = force_split(*c.geometry) @ np.array(gen)
     u = u + c.gamma * c.c_eq_nspm * s[OBS_DEFL_RATE : OBS_DEFL_RATE + 4]
+    u = np.clip(u, -c.f_max_n, c.f_max_n)  # the controller's own force limit
     s[23 - 4 : 23] = u  # OBS_U: the force the observer will see next tick
     return np.asarray(u)
 

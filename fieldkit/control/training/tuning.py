@@ -20,6 +20,7 @@ actuator gets its own tuning.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -123,6 +124,7 @@ def controller_from_vector(
     fnn_theta: np.ndarray | None = None,
     label: str = "ts-fixed",
     rate_hz: float = CONTROL_RATE_HZ,
+    f_max_n: float = math.inf,
 ) -> FuzzyController:
     """Build a body-level fuzzy controller from the tuning vector ``z``.
 
@@ -150,6 +152,7 @@ def controller_from_vector(
         gamma=float(np.clip(z[9], 0.0, 1.2)),
         label=label,
         rate_hz=rate_hz,
+        f_max_n=f_max_n,
     )
 
 
@@ -192,20 +195,66 @@ class _Evaluator:
         return total / len(self.inputs)
 
 
-def tune_fuzzy(setup: TuningSetup, *, max_evals: int = 400) -> tuple[FuzzyController, float]:
-    """Tune the fixed-universe controller for J; returns (controller, J)."""
+PRESCAN_K_RATIOS: tuple[float, ...] = (0.1, 0.3, 0.6, 0.9)
+"""Inertial gains ``K/J`` of the per-channel prescan (below the sampled loop's bound of
+about 1.2, :mod:`fieldkit.control.limits`)."""
+PRESCAN_SKYHOOK: tuple[float, ...] = (1e4, 1e5, 3e5, 1e6, 3e6)
+"""Skyhook gains of the prescan [N s/m] (heave) or [N m s/rad] (pitch, roll)."""
+
+
+def _channel_vector(
+    z: np.ndarray, ch: int, k_ratio: float, inertia: float, kv: float
+) -> np.ndarray:
+    """``z`` with channel ``ch`` set to the linear pair (K = k_ratio * inertia, Kv), output
+    scale such that the acceleration at the universe edge is 50 m/s^2 (rad/s^2)."""
+    ka = k_ratio * inertia
+    force = 50.0 * ka
+    out = z.copy()
+    out[3 * ch : 3 * ch + 3] = np.log([force / ka, force / kv, force])
+    return out
+
+
+def tune_fuzzy(
+    setup: TuningSetup, *, max_evals: int = 400, prescan: bool = True
+) -> tuple[FuzzyController, float]:
+    """Tune the fixed-universe controller for J; returns (controller, J).
+
+    With ``prescan`` (the default) each channel in turn (heave, pitch, roll) first takes the
+    best of a grid of linear inertial / skyhook pairs (:data:`PRESCAN_K_RATIOS` x
+    :data:`PRESCAN_SKYHOOK`, 60 runs in all), the start vector kept when no pair beats it;
+    Nelder-Mead then refines all ten parameters. Why: J weighs roll little (its RMS is a
+    quarter of the others' in SI units), so from the engineer's start vector the simplex
+    settled with a nearly idle roll channel; the prescan found 5.7 % lower J under the valve
+    (``fieldkit study limits --actuator valve``, before this change).
+    """
+    from fieldkit.control.linear_tune import force_limit
+
     ev = _Evaluator(setup)
     obs = observer_for(ev.plant, setup.convention, setup.rate_hz)
+    f_max = force_limit(ev.plant, setup.actuator)  # the peers' start-up guard
 
     def build(z: np.ndarray) -> FuzzyController:
-        return controller_from_vector(ev.plant, obs, z, rate_hz=setup.rate_hz)
+        return controller_from_vector(ev.plant, obs, z, rate_hz=setup.rate_hz, f_max_n=f_max)
 
     def cost(z: np.ndarray) -> float:
         return ev.j(build(z))
 
+    z0 = start_vector(setup.actuator)
+    if prescan:
+        sp = ev.plant.sprayer
+        inertia = (sp.body_mass_kg, sp.pitch_inertia_kgm2, sp.roll_inertia_kgm2)
+        best = cost(z0)
+        for ch in range(3):
+            base = z0
+            for kr in PRESCAN_K_RATIOS:
+                for kv in PRESCAN_SKYHOOK:
+                    z = _channel_vector(base, ch, kr, inertia[ch], kv)
+                    j = cost(z)
+                    if j < best:
+                        best, z0 = j, z
     res = scipy.optimize.minimize(
         cost,
-        start_vector(setup.actuator),
+        z0,
         method="Nelder-Mead",
         options={"maxfev": max_evals, "xatol": 1e-3, "fatol": 1e-4, "initial_simplex": None},
     )

@@ -1,0 +1,388 @@
+"""What bounds the paper's fuzzy controller on this plant: a reproducible study.
+
+The T-S controller of §2.2.2 sees, per body mode, the measured acceleration and the
+observer's velocity, plus (fieldkit's addition) the passive-damper compensation ``gamma``
+(:mod:`fieldkit.control.fuzzy_controller`). Three properties of that structure bound what
+any tuning or training of it can reach; this module measures each, so the Table 4 figures
+can be read against them (``fieldkit study limits --actuator ideal``).
+
+1. **Sampled acceleration feedback.** The accelerometer is read at the tick, before the new
+   command, and an ideal actuator delivers the new command at once. With the inertial term
+   ``u_k = -K a_k`` on a mode of inertia ``J`` and a passive generalised force ``F``,
+   ``a_k = (F + u_{k-1}) / J``, so ``u_k = -(K/J) (F + u_{k-1})``: the recursion's pole is
+   ``-K/J``. It is stable only for ``K < J``, and then the held acceleration is
+   ``(F + u) / J = F / (J (1 + K/J))``: **the inertial term can at most halve a mode's
+   acceleration** (:func:`acc_feedback_bound`). :func:`acc_feedback_probe` finds the same
+   boundary on the full nonlinear plant: above ``K/J = 1`` the command alternates in sign
+   from tick to tick (a limit cycle at half the control rate, held by the universe's edge).
+2. **The quadratic damper.** With the linear compensation ``gamma c_eq v`` the residual of
+   Eq. (1)'s ``c2 v|v|`` stays (about 40 % of the damper's RMS force for a Gaussian strut
+   rate); a full cancellation of the measured loss force is unstable (shown in the
+   controller's docstring). :func:`channel_scan` shows the consequence on one channel: the
+   best improvement a grid of inertial and skyhook gains reaches on it, the other channels
+   as shipped.
+3. **The leverage of the variable universe.** :func:`universe_leverage` compares J of Eq. (12)
+   for the fixed universe, the classic variable universe and the two FNN-driven ones. The
+   spread between them bounds what a better-trained FNN (AFSA-BP against BP) can change in
+   closed loop.
+
+Everything here runs on the training roads (seeds of
+:data:`fieldkit.control.training.tuning.TRAINING_SEEDS`), never on the evaluation seeds of
+Table 4.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from fieldkit.errors import ParameterError
+
+CHANNELS: tuple[str, ...] = ("heave", "pitch", "roll")
+"""Body channels of the fuzzy controller, in kernel order."""
+_SIGNALS = ("body_acc", "pitch_acc", "roll_acc")
+
+
+@dataclass(frozen=True)
+class AccFeedbackBound:
+    """Closed form of the sampled inertial loop ``u_k = -(K/J) (F + u_{k-1})``.
+
+    Attributes
+    ----------
+    k_ratio
+        ``K/J``, the inertial gain over the mode's inertia (dimensionless).
+    pole
+        Pole of the recursion, ``-K/J``.
+    stable
+        ``|pole| < 1``.
+    attenuation
+        Held acceleration over the passive one for a constant ``F``, ``1 / (1 + K/J)``
+        (meaningful only when stable).
+    """
+
+    k_ratio: float
+    pole: float
+    stable: bool
+    attenuation: float
+
+
+def acc_feedback_bound(k_ratio: float) -> AccFeedbackBound:
+    """The closed form of point 1 of the module docstring for ``K/J = k_ratio`` (>= 0)."""
+    if not (np.isfinite(k_ratio) and k_ratio >= 0.0):
+        raise ParameterError(f"k_ratio = {k_ratio!r}: K/J must be finite and >= 0")
+    return AccFeedbackBound(
+        k_ratio=float(k_ratio),
+        pole=-float(k_ratio),
+        stable=bool(k_ratio < 1.0),
+        attenuation=1.0 / (1.0 + float(k_ratio)),
+    )
+
+
+def _bisect(stable: Any, lo: float, hi: float, steps: int) -> tuple[float, float]:
+    """Narrow ``[lo, hi]`` (``stable(lo)`` true, ``stable(hi)`` false) to the boundary."""
+    if not stable(lo) or stable(hi):
+        raise ParameterError(f"no stability boundary of K/J between {lo} and {hi}")
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        if stable(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
+def sampled_loop_radius(channel: str, k_ratio: float, *, rate_hz: float = 500.0) -> float:
+    """Spectral radius of the linearised plant under the sampled inertial loop of one channel.
+
+    The second, independent reading of point 1: the plant linearised about equilibrium
+    (:func:`fieldkit.plant.linear.linearise`, the strut's equivalent damping), held over a
+    tick (``to_discrete``), the channel's generalised force ``g_k = -K a_k`` split onto the
+    corners (:func:`fieldkit.control.fuzzy_kernel.force_split`) and ``a_k`` read before the
+    new command: ``a_k = C x_k + D s g_{k-1}``. The state ``[x_k, g_{k-1}]`` evolves by a
+    15 x 15 matrix whose spectral radius is returned (< 1: stable). Unlike the one-mode
+    closed form it holds the strut damping and the wheels, which take up part of each
+    tick's command.
+    """
+    from fieldkit.control.fuzzy_kernel import force_split
+    from fieldkit.plant.linear import linearise
+    from fieldkit.plant.params import get_preset
+
+    idx = _channel_index(channel)
+    plant = get_preset("paper")
+    sp = plant.sprayer
+    lin = linearise(plant)
+    dm = lin.to_discrete(1.0 / rate_hz)
+    split = force_split(sp.front_axle_m, sp.rear_axle_m, sp.track_m)[:, idx]
+    k = k_ratio * _inertia(plant, channel)
+    c = lin.C_acc[idx]
+    d = float(lin.D_acc[idx] @ split)
+    n = dm.Ad.shape[0]
+    m = np.zeros((n + 1, n + 1))
+    bs = dm.Bd @ split
+    m[:n, :n] = dm.Ad - k * np.outer(bs, c)
+    m[:n, n] = -k * d * bs
+    m[n, :n] = -k * c
+    m[n, n] = -k * d
+    return float(np.max(np.abs(np.linalg.eigvals(m))))
+
+
+def acc_feedback_boundary(
+    channel: str, *, method: str = "plant", rate_hz: float = 500.0, steps: int = 7
+) -> tuple[float, float]:
+    """Interval of ``K/J`` holding the stability boundary of the sampled inertial loop.
+
+    ``method="plant"`` bisects :func:`acc_feedback_probe` (the nonlinear plant);
+    ``method="linear"`` bisects :func:`sampled_loop_radius`. The one-mode closed form
+    (:func:`acc_feedback_bound`) puts it at exactly 1.
+    """
+    if method == "plant":
+        return _bisect(
+            lambda kr: acc_feedback_probe(channel, kr, rate_hz=rate_hz).stable, 0.5, 3.0, steps
+        )
+    if method == "linear":
+        return _bisect(
+            lambda kr: sampled_loop_radius(channel, kr, rate_hz=rate_hz) < 1.0, 0.5, 3.0, steps
+        )
+    raise ParameterError(f"unknown method {method!r}; valid: plant, linear")
+
+
+def _plant_and_roads(seeds: Sequence[int], duration_s: float) -> tuple[Any, list[Any]]:
+    from fieldkit.control.training.tuning import TRAINING_SEEDS
+    from fieldkit.plant.params import get_preset
+    from fieldkit.plant.road import make_wheel_inputs
+
+    bad = [s for s in seeds if s not in TRAINING_SEEDS]
+    if bad:
+        raise ParameterError(
+            f"seeds {bad} are not training seeds {TRAINING_SEEDS}; the limits study never "
+            "runs on the evaluation seeds of Table 4"
+        )
+    plant = get_preset("paper")
+    roads = [
+        make_wheel_inputs("class-d", 20.0 / 3.6, duration_s, seed=s, convention="paper")
+        for s in seeds
+    ]
+    return plant, roads
+
+
+def _inertia(plant: Any, channel: str) -> float:
+    sp = plant.sprayer
+    return float(
+        {
+            "heave": sp.body_mass_kg,
+            "pitch": sp.pitch_inertia_kgm2,
+            "roll": sp.roll_inertia_kgm2,
+        }[channel]
+    )
+
+
+def _channel_index(channel: str) -> int:
+    if channel not in CHANNELS:
+        raise ParameterError(f"unknown channel {channel!r}; valid: {', '.join(CHANNELS)}")
+    return CHANNELS.index(channel)
+
+
+def _generalised(result: Any, channel: str, column: str = "act_cmd_n") -> np.ndarray:
+    """Heave force [N] or pitch / roll moment [N m] of the four corner commands."""
+    f = np.asarray(getattr(result, column))
+    if channel == "heave":
+        return np.asarray(f.sum(axis=1))
+    levers = np.asarray(result.corner_lever_m)
+    return np.asarray(f @ levers[:, 0 if channel == "pitch" else 1])
+
+
+@dataclass(frozen=True)
+class ProbeResult:
+    """One run of :func:`acc_feedback_probe`.
+
+    Attributes
+    ----------
+    channel, k_ratio
+        The probed channel and its ``K/J``.
+    tick_autocorr
+        Lag-one autocorrelation of the channel's command sampled at the control ticks:
+        near +1 for a smooth command, near -1 when it alternates tick by tick (unstable).
+    stable
+        ``tick_autocorr > 0``.
+    acc_rms_ratio
+        The channel's RMS acceleration over the passive plant's on the same road.
+    """
+
+    channel: str
+    k_ratio: float
+    tick_autocorr: float
+    stable: bool
+    acc_rms_ratio: float
+
+
+def acc_feedback_probe(
+    channel: str,
+    k_ratio: float,
+    *,
+    seed: int = 1000,
+    duration_s: float = 5.0,
+    rate_hz: float = 500.0,
+) -> ProbeResult:
+    """Run the pure inertial term ``u = -K a`` on one channel of the real plant (ideal
+    actuator, fixed universe, linear rules, no velocity term, no damper compensation) and
+    tell whether the sampled loop is stable (point 1 of the module docstring)."""
+    from fieldkit.control.fuzzy import RuleBase
+    from fieldkit.control.fuzzy_controller import ChannelScales, FuzzyController
+    from fieldkit.control.training.tuning import observer_for
+    from fieldkit.plant.engine import simulate
+
+    idx = _channel_index(channel)
+    if not (np.isfinite(k_ratio) and k_ratio > 0.0):
+        raise ParameterError(f"k_ratio = {k_ratio!r}: K/J must be finite and > 0")
+    plant, (road,) = _plant_and_roads((seed,), duration_s)
+    inertia = _inertia(plant, channel)
+    # the acceleration at the universe edge far above any on the road: the channel is linear
+    acc_edge = 100.0
+    off = ChannelScales(1.0, 1.0, 1e-9)
+    on = ChannelScales(acc_edge, 1e12, k_ratio * inertia * acc_edge)
+    sp = plant.sprayer
+    ctrl = FuzzyController(
+        observer=observer_for(plant, "paper", rate_hz),
+        geometry=(sp.front_axle_m, sp.rear_axle_m, sp.track_m),
+        c_eq_nspm=plant.hps.linear_damping_Nspm(),
+        scales=tuple(on if k == idx else off for k in range(3)),
+        rules=RuleBase(k_acc=1.0, k_vel=1.0, s_acc=0.0, s_vel=0.0),
+        universe="fixed",
+        gamma=0.0,
+        label=f"inertial-{channel}",
+        rate_hz=rate_hz,
+    )
+    r = simulate(plant, road, ctrl, actuator="ideal")
+    p0 = simulate(plant, road, None, actuator="ideal")
+    n_sub = round(float(r.metadata["fs_hz"]) / rate_hz)
+    g = _generalised(r, channel)[::n_sub]
+    g = g[len(g) // 5 :]  # past the start-up
+    g = g - g.mean()
+    denom = float(np.dot(g, g))
+    ac = float(np.dot(g[:-1], g[1:]) / denom) if denom > 0.0 else 1.0
+    sig = _SIGNALS[idx]
+    return ProbeResult(channel, float(k_ratio), ac, ac > 0.0, r.rms(sig) / p0.rms(sig))
+
+
+def _evaluate(plant: Any, roads: Sequence[Any], controller: Any, actuator: str) -> np.ndarray:
+    """Mean (RMS body, pitch, roll acceleration) over ``roads``; inf when a run fails."""
+    from fieldkit.errors import FieldkitError
+    from fieldkit.plant.engine import simulate
+
+    rows = []
+    for road in roads:
+        try:
+            r = simulate(plant, road, controller, actuator=actuator)
+        except FieldkitError:
+            return np.full(3, np.inf)
+        rows.append([r.rms(s) for s in _SIGNALS])
+    return np.asarray(np.asarray(rows).mean(axis=0))
+
+
+def channel_scan(
+    actuator: str = "ideal",
+    channel: str = "roll",
+    *,
+    k_ratios: Sequence[float] = (0.1, 0.3, 0.6, 0.9),
+    skyhook: Sequence[float] = (1e4, 1e5, 3e5, 1e6, 3e6),
+    seeds: Sequence[int] = (1000,),
+    duration_s: float = 20.0,
+) -> pd.DataFrame:
+    """Improvement [%] on each axis for a grid of one channel's gains, the others as shipped.
+
+    The channel of the shipped ``vu-ts`` controller is replaced by the linear pair
+    ``K = k_ratio * J`` (inertial, [N s^2/m] or [N m s^2/rad]) and ``Kv`` (skyhook, [N s/m]
+    or [N m s/rad]), with the output scale chosen so that neither input reaches the
+    universe's edge on the road. Rows sorted best first on the channel's own axis.
+    """
+    from fieldkit.control.fuzzy_controller import ChannelScales, FuzzyController
+    from fieldkit.control.registry import get_controller
+
+    idx = _channel_index(channel)
+    plant, roads = _plant_and_roads(seeds, duration_s)
+    base = get_controller("vu-ts", actuator=actuator, plant=plant)
+    assert isinstance(base, FuzzyController)
+    passive = _evaluate(plant, roads, None, actuator)
+    inertia = _inertia(plant, channel)
+    rows = []
+    for kr in k_ratios:
+        for kv in skyhook:
+            ka = kr * inertia
+            force = 50.0 * ka  # acc at the edge: 50 m/s^2 or rad/s^2
+            scales = list(base.scales)
+            scales[idx] = ChannelScales(force / ka, force / kv, force)
+            rms = _evaluate(plant, roads, base.with_(scales=tuple(scales)), actuator)
+            imp = 100.0 * (1.0 - rms / passive)
+            rows.append(
+                {
+                    "k_ratio": kr,
+                    "skyhook": kv,
+                    "body_pct": imp[0],
+                    "pitch_pct": imp[1],
+                    "roll_pct": imp[2],
+                    "J": float(rms.sum()),
+                }
+            )
+    own = ("body_pct", "pitch_pct", "roll_pct")[idx]
+    return pd.DataFrame(rows).sort_values(own, ascending=False, ignore_index=True)
+
+
+def universe_leverage(
+    actuator: str = "ideal", *, seeds: Sequence[int] = (1000, 1001), duration_s: float = 20.0
+) -> pd.DataFrame:
+    """J of Eq. (12) and the improvements for the shipped fuzzy controllers (fixed, classic
+    VU, BP-trained and AFSA-BP-trained FNN) on training roads, with passive as reference."""
+    from fieldkit.control.registry import FUZZY_DEFAULTS, get_controller
+
+    plant, roads = _plant_and_roads(seeds, duration_s)
+    passive = _evaluate(plant, roads, None, actuator)
+    rows = [{"controller": "passive", "J": float(passive.sum())}]
+    for name in FUZZY_DEFAULTS:
+        rms = _evaluate(
+            plant, roads, get_controller(name, actuator=actuator, plant=plant), actuator
+        )
+        imp = 100.0 * (1.0 - rms / passive)
+        rows.append(
+            {
+                "controller": name,
+                "J": float(rms.sum()),
+                "body_pct": imp[0],
+                "pitch_pct": imp[1],
+                "roll_pct": imp[2],
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def limits_report(actuator: str = "ideal") -> str:
+    """The three studies as text (``fieldkit study limits``)."""
+    lines = [f"What bounds the fuzzy controller ({actuator} actuator, training roads only)", ""]
+    lines.append(
+        "1. Sampled inertial term u = -K a, 500 Hz, ideal actuator: the largest stable K/J "
+        "(one-mode closed form 1, at which the held acceleration is halved)"
+    )
+    for channel in CHANNELS:
+        lo_l, hi_l = acc_feedback_boundary(channel, method="linear")
+        lo_p, hi_p = acc_feedback_boundary(channel, method="plant")
+        at = acc_feedback_probe(channel, 0.9)
+        lines.append(
+            f"   {channel:<5} linearised plant {lo_l:.3f}-{hi_l:.3f} | nonlinear plant "
+            f"{lo_p:.3f}-{hi_p:.3f} | at K/J = 0.9 the {channel} acceleration RMS is "
+            f"{100.0 * at.acc_rms_ratio:.0f} % of passive"
+        )
+    lines += ["", "2. Roll channel gain scan (other channels as shipped), best first"]
+    scan = channel_scan(actuator, "roll")
+    lines.append(scan.head(6).to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    lines += ["", "3. Leverage of the variable universe: J of Eq. (12) on training roads"]
+    lev = universe_leverage(actuator)
+    lines.append(lev.to_string(index=False, float_format=lambda v: f"{v:.4f}"))
+    fuzzy = lev["J"].iloc[1:]
+    lines.append(
+        f"   spread of J over the four fuzzy controllers: "
+        f"{100.0 * (fuzzy.max() - fuzzy.min()) / fuzzy.min():.2f} %"
+    )
+    return "\n".join(lines)

@@ -1,0 +1,93 @@
+"""Tests of the limits study (fieldkit.control.limits): the sampled inertial loop against
+its closed form, a linearised second reading and the nonlinear plant."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fieldkit.control import limits
+from fieldkit.errors import ParameterError
+
+
+def _one_mode_recursion(k_ratio: float, n: int = 4000) -> np.ndarray:
+    """u_k = -(K/J) (F + u_{k-1}) with F = 1 N and J = 1 kg, written out tick by tick."""
+    u = np.zeros(n)
+    prev = 0.0
+    for k in range(n):
+        prev = -k_ratio * (1.0 + prev)
+        u[k] = prev
+    return u
+
+
+@pytest.mark.parametrize("k_ratio", [0.2, 0.5, 0.9, 0.995])
+def test_closed_form_matches_the_recursion_when_stable(k_ratio: float) -> None:
+    b = limits.acc_feedback_bound(k_ratio)
+    u = _one_mode_recursion(k_ratio)
+    assert b.stable
+    assert b.pole == -k_ratio
+    # the held acceleration (F + u) / J settles at the closed form's attenuation
+    assert 1.0 + u[-1] == pytest.approx(b.attenuation, rel=1e-6)
+    # and at most halves it (the bound the module docstring states)
+    assert b.attenuation > 0.5
+
+
+@pytest.mark.parametrize("k_ratio", [1.05, 1.5, 3.0])
+def test_closed_form_matches_the_recursion_when_unstable(k_ratio: float) -> None:
+    assert not limits.acc_feedback_bound(k_ratio).stable
+    u = _one_mode_recursion(k_ratio, 120)
+    assert abs(u[-1]) > 10.0 * abs(u[10])  # grows
+    assert np.all(np.sign(u[60:-1]) != np.sign(u[61:]))  # alternating tick by tick
+
+
+def test_bad_ratio_is_refused() -> None:
+    with pytest.raises(ParameterError, match="K/J"):
+        limits.acc_feedback_bound(float("nan"))
+    with pytest.raises(ParameterError, match="channel"):
+        limits.acc_feedback_probe("yaw", 0.5)
+    with pytest.raises(ParameterError, match="training seeds"):
+        limits.channel_scan(seeds=(0,))
+
+
+def test_linearised_radius_reduces_to_one_mode_without_plant_coupling() -> None:
+    # well below the boundary the linearised loop is stable, far above it is not
+    for channel in limits.CHANNELS:
+        assert limits.sampled_loop_radius(channel, 0.5) < 1.0
+        assert limits.sampled_loop_radius(channel, 3.0) > 1.0
+
+
+@pytest.mark.parametrize("channel", ["pitch", "roll"])
+def test_plant_boundary_agrees_with_the_linearised_reading(channel: str) -> None:
+    lo_l, hi_l = limits.acc_feedback_boundary(channel, method="linear", steps=6)
+    lo_p, hi_p = limits.acc_feedback_boundary(channel, method="plant", steps=6)
+    # two independent readings (eigenvalues of the held linear model, sign alternation of
+    # the nonlinear plant's command) within two bisection widths of each other
+    width = 2.5 / 2**6
+    assert abs(0.5 * (lo_l + hi_l) - 0.5 * (lo_p + hi_p)) < 2.0 * width
+    # the strut and wheels take up part of each tick's command: above the one-mode 1,
+    # but not by much
+    assert 1.0 < lo_p < 1.5
+
+
+def test_probe_tells_stable_from_unstable() -> None:
+    ok = limits.acc_feedback_probe("roll", 0.5)
+    bad = limits.acc_feedback_probe("roll", 2.0)
+    assert ok.stable
+    assert ok.tick_autocorr > 0.9
+    assert not bad.stable
+    assert bad.tick_autocorr < -0.5
+    assert ok.acc_rms_ratio < 1.0 < bad.acc_rms_ratio
+
+
+def test_universe_leverage_has_every_shipped_controller() -> None:
+    tab = limits.universe_leverage("ideal", seeds=(1000,), duration_s=5.0)
+    assert list(tab["controller"]) == ["passive", "ts-fixed", "vu-ts", "bp-ts", "afsa-bp-ts"]
+    fuzzy = tab.iloc[1:]
+    assert np.all(fuzzy["J"] < tab["J"].iloc[0])  # every fuzzy controller beats passive
+    assert np.all(np.isfinite(fuzzy[["body_pct", "pitch_pct", "roll_pct"]].to_numpy()))
+
+
+def test_channel_scan_is_sorted_and_complete() -> None:
+    tab = limits.channel_scan("ideal", "roll", k_ratios=(0.3,), skyhook=(1e5, 1e6), duration_s=5.0)
+    assert len(tab) == 2
+    assert tab["roll_pct"].is_monotonic_decreasing
