@@ -23,8 +23,8 @@ same motion.
 
 Resampling. A record slower than the controller cannot carry what lies above its Nyquist
 frequency; the shipped fuzzy controllers feed the measured accelerations straight into
-their rules, so on a 200 Hz record of a 500 Hz loop the replayed voltages differ from the
-logged ones by a share of their size (measured 17.5 % RMS, r = 0.986, against 2.2 % on a
+their rules, so on a 200 Hz record of a 1 kHz loop the replayed voltages differ from the
+logged ones by a share of their size (measured 10.0 % RMS, r = 0.995, against 2.0 % on a
 record at the controller's rate; tests/analysis/test_replay.py). Judge the agreement
 relative to ``rms_logged_v``, not in volts.
 """

@@ -13,8 +13,10 @@ can be read against them (``fieldkit study limits --actuator ideal``).
    ``-K/J``. It is stable only for ``K < J``, and then the held acceleration is
    ``(F + u) / J = F / (J (1 + K/J))``: **the inertial term can at most halve a mode's
    acceleration** (:func:`acc_feedback_bound`). :func:`acc_feedback_probe` finds the same
-   boundary on the full nonlinear plant: above ``K/J = 1`` the command alternates in sign
-   from tick to tick (a limit cycle at half the control rate, held by the universe's edge).
+   boundary on the full nonlinear plant, slightly above 1 (about 1.07-1.12 at 1 kHz), because
+   the strut and wheels take up part of each tick's command: beyond it the command
+   alternates in sign from tick to tick and grows until the run diverges (or the universe's
+   edge holds it in a limit cycle at half the control rate).
 2. **The quadratic damper.** With the linear compensation ``gamma c_eq v`` the residual of
    Eq. (1)'s ``c2 v|v|`` stays (about 40 % of the damper's RMS force for a Gaussian strut
    rate); a full cancellation of the measured loss force is unstable (shown in the
@@ -33,6 +35,7 @@ Table 4.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -95,7 +98,7 @@ def _bisect(stable: Any, lo: float, hi: float, steps: int) -> tuple[float, float
     return lo, hi
 
 
-def sampled_loop_radius(channel: str, k_ratio: float, *, rate_hz: float = 500.0) -> float:
+def sampled_loop_radius(channel: str, k_ratio: float, *, rate_hz: float = 1000.0) -> float:
     """Spectral radius of the linearised plant under the sampled inertial loop of one channel.
 
     The second, independent reading of point 1: the plant linearised about equilibrium
@@ -131,7 +134,7 @@ def sampled_loop_radius(channel: str, k_ratio: float, *, rate_hz: float = 500.0)
 
 
 def acc_feedback_boundary(
-    channel: str, *, method: str = "plant", rate_hz: float = 500.0, steps: int = 7
+    channel: str, *, method: str = "plant", rate_hz: float = 1000.0, steps: int = 7
 ) -> tuple[float, float]:
     """Interval of ``K/J`` holding the stability boundary of the sampled inertial loop.
 
@@ -205,7 +208,8 @@ class ProbeResult:
         The probed channel and its ``K/J``.
     tick_autocorr
         Lag-one autocorrelation of the channel's command sampled at the control ticks:
-        near +1 for a smooth command, near -1 when it alternates tick by tick (unstable).
+        near +1 for a smooth command, near -1 when it alternates tick by tick (unstable);
+        -1 when the run diverged outright (then ``acc_rms_ratio`` is inf).
     stable
         ``tick_autocorr > 0``.
     acc_rms_ratio
@@ -225,7 +229,7 @@ def acc_feedback_probe(
     *,
     seed: int = 1000,
     duration_s: float = 5.0,
-    rate_hz: float = 500.0,
+    rate_hz: float = 1000.0,
 ) -> ProbeResult:
     """Run the pure inertial term ``u = -K a`` on one channel of the real plant (ideal
     actuator, fixed universe, linear rules, no velocity term, no damper compensation) and
@@ -233,6 +237,7 @@ def acc_feedback_probe(
     from fieldkit.control.fuzzy import RuleBase
     from fieldkit.control.fuzzy_controller import ChannelScales, FuzzyController
     from fieldkit.control.training.tuning import observer_for
+    from fieldkit.errors import SimulationError
     from fieldkit.plant.engine import simulate
 
     idx = _channel_index(channel)
@@ -256,8 +261,11 @@ def acc_feedback_probe(
         label=f"inertial-{channel}",
         rate_hz=rate_hz,
     )
-    r = simulate(plant, road, ctrl, actuator="ideal")
     p0 = simulate(plant, road, None, actuator="ideal")
+    try:
+        r = simulate(plant, road, ctrl, actuator="ideal")
+    except SimulationError:  # diverged outright: the plainest instability
+        return ProbeResult(channel, float(k_ratio), -1.0, False, math.inf)
     n_sub = round(float(r.metadata["fs_hz"]) / rate_hz)
     g = _generalised(r, channel)[::n_sub]
     g = g[len(g) // 5 :]  # past the start-up
@@ -296,11 +304,12 @@ def channel_scan(
 
     The channel of the shipped ``vu-ts`` controller is replaced by the linear pair
     ``K = k_ratio * J`` (inertial, [N s^2/m] or [N m s^2/rad]) and ``Kv`` (skyhook, [N s/m]
-    or [N m s/rad]), with the output scale chosen so that neither input reaches the
-    universe's edge on the road. Rows sorted best first on the channel's own axis.
+    or [N m s/rad]), :func:`fieldkit.control.training.tuning.linear_channel`. Rows sorted
+    best first on the channel's own axis.
     """
-    from fieldkit.control.fuzzy_controller import ChannelScales, FuzzyController
+    from fieldkit.control.fuzzy_controller import FuzzyController
     from fieldkit.control.registry import get_controller
+    from fieldkit.control.training.tuning import linear_channel
 
     idx = _channel_index(channel)
     plant, roads = _plant_and_roads(seeds, duration_s)
@@ -311,10 +320,8 @@ def channel_scan(
     rows = []
     for kr in k_ratios:
         for kv in skyhook:
-            ka = kr * inertia
-            force = 50.0 * ka  # acc at the edge: 50 m/s^2 or rad/s^2
             scales = list(base.scales)
-            scales[idx] = ChannelScales(force / ka, force / kv, force)
+            scales[idx] = linear_channel(kr * inertia, kv)
             rms = _evaluate(plant, roads, base.with_(scales=tuple(scales)), actuator)
             imp = 100.0 * (1.0 - rms / passive)
             rows.append(
@@ -362,7 +369,7 @@ def limits_report(actuator: str = "ideal") -> str:
     """The three studies as text (``fieldkit study limits``)."""
     lines = [f"What bounds the fuzzy controller ({actuator} actuator, training roads only)", ""]
     lines.append(
-        "1. Sampled inertial term u = -K a, 500 Hz, ideal actuator: the largest stable K/J "
+        "1. Sampled inertial term u = -K a, 1 kHz, ideal actuator: the largest stable K/J "
         "(one-mode closed form 1, at which the held acceleration is halved)"
     )
     for channel in CHANNELS:

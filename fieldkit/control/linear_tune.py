@@ -8,8 +8,9 @@ search; gains that make the loop diverge score ``inf``.
 
 Search, on the base-10 logarithms of the gains (or weights) inside stated bounds: a third
 of the budget on the class defaults and a Latin-hypercube sample of the box (seeded by the
-training seed), the rest on Nelder-Mead (``scipy.optimize.minimize``) from the best point.
-Same arguments, same result.
+training seed), one sweep along each coordinate from the best point, then Nelder-Mead
+(``scipy.optimize.minimize``, first simplex :data:`SIMPLEX_STEP_DECADES` wide) from the best
+point with the rest. Same arguments, same result.
 
 Force limit (:func:`force_limit`). The ideal actuator is unlimited by definition and is
 never capped at the valve's 76 kN; what J costs in force, flow and power is reported
@@ -74,6 +75,27 @@ def _training_road(
     return make_wheel_inputs(road, speed_mps, duration_s, seed=seed, convention=convention)
 
 
+SIMPLEX_STEP_DECADES = 0.5
+"""Edge of Nelder-Mead's first simplex, in decades of each gain. scipy's default (5 % of
+each coordinate) is a step of 0.03 decades at a log-gain of 0.55: the skyhook search of the
+first shipping left its roll gain at 3.6 N m s/rad, where J is flat, and never found the
+14 % lower J at 1e6 (measured on the training roads)."""
+
+
+COORDINATE_POINTS = 8
+"""Points per coordinate of the search's sweep stage."""
+
+
+def log_simplex(z: np.ndarray, step: float, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """First simplex of Nelder-Mead around ``z``: ``z`` and one vertex per coordinate moved
+    by ``step`` (towards the inside of ``[lo, hi]`` where ``z + step`` would leave it)."""
+    z = np.asarray(z, dtype=float)
+    out = np.tile(z, (z.size + 1, 1))
+    for k in range(z.size):
+        out[k + 1, k] = z[k] + step if z[k] + step <= hi[k] else z[k] - step
+    return np.asarray(np.clip(out, lo, hi))
+
+
 def _search(
     plant: Any,
     actuator: str,
@@ -121,14 +143,31 @@ def _search(
     hi = np.array([b[1] for b in bounds])
     starts = [np.clip(x0, lo, hi), *(lo + (hi - lo) * sampler.random(n_explore - 1))]
     scores = [cost(z) for z in starts]
-    # stage 2: Nelder-Mead from the best point with the remaining budget
+    # stage 2: one sweep along each coordinate (COORDINATE_POINTS evenly over its bounds,
+    # the others held at the best point so far): J weighs roll little, and a search that
+    # starts with an idle roll gain finds no slope to follow
     z_best = starts[int(np.argmin(scores))]
+    j_best = float(min(scores))
+    for k in range(len(names)):
+        base = z_best.copy()
+        for v in np.linspace(lo[k], hi[k], COORDINATE_POINTS):
+            z = base.copy()
+            z[k] = v
+            j = cost(z)
+            if j < j_best:
+                z_best, j_best = z, j
+    # stage 3: Nelder-Mead from the best point with the remaining budget
     scipy.optimize.minimize(
         cost,
         z_best,
         method="Nelder-Mead",
         bounds=bounds,
-        options={"maxfev": max(1, max_evals - n_explore), "xatol": 0.02, "fatol": 1e-4},
+        options={
+            "maxfev": max(1, max_evals - n_explore - COORDINATE_POINTS * len(names)),
+            "xatol": 0.02,
+            "fatol": 1e-4,
+            "initial_simplex": log_simplex(z_best, SIMPLEX_STEP_DECADES, lo, hi),
+        },
     )
     best_params, best_j = min(history, key=lambda h: h[1])
     ctrl: Controller = build(best_params)
@@ -139,7 +178,7 @@ def _search(
         "speed_mps": speed_mps,
         "actuator": actuator,
         "evaluations": len(history),
-        "method": "Latin hypercube then Nelder-Mead on log10 parameters",
+        "method": "Latin hypercube, coordinate sweep, then Nelder-Mead on log10 parameters",
     }
     return TuneResult(ctrl, best_j, j_passive, best_params, history, training)
 
@@ -153,7 +192,7 @@ def tune_skyhook(
     speed_mps: float = 20.0 / 3.6,
     duration_s: float = 20.0,
     convention: str = "paper",
-    max_evals: int = 80,
+    max_evals: int = 200,
     n_roads: int = 2,
     tuning: KalmanTuning | None = None,
 ) -> TuneResult:
@@ -202,7 +241,7 @@ def tune_lqr(
     speed_mps: float = 20.0 / 3.6,
     duration_s: float = 20.0,
     convention: str = "paper",
-    max_evals: int = 80,
+    max_evals: int = 200,
     n_roads: int = 2,
     tuning: KalmanTuning | None = None,
 ) -> TuneResult:
@@ -291,7 +330,7 @@ def tuned_lqr(plant: Any, actuator: str = "valve", **kwargs: Any) -> Lqr:
 
 
 def build_gains(
-    actuators: tuple[str, ...] = ("ideal", "valve"), *, max_evals: int = 90
+    actuators: tuple[str, ...] = ("ideal", "valve"), *, max_evals: int = 200
 ) -> dict[str, Any]:
     """Tune skyhook and LQR for each actuator on the "paper" preset and write
     :func:`gains_path` (entries of actuators not tuned now are kept); returns the file's
@@ -331,7 +370,7 @@ def main(argv: list[str] | None = None) -> int:  # pragma: no cover - the shippi
 
     ap = argparse.ArgumentParser(prog="python -m fieldkit.control.linear_tune")
     ap.add_argument("--actuator", action="append", help="ideal and/or valve (default both)")
-    ap.add_argument("--max-evals", type=int, default=90)
+    ap.add_argument("--max-evals", type=int, default=200)
     args = ap.parse_args(argv)
     build_gains(tuple(args.actuator or ("ideal", "valve")), max_evals=args.max_evals)
     return 0

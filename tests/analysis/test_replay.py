@@ -47,19 +47,18 @@ def test_replay_at_the_controller_rate_reproduces_the_loop(at_rate: Synthetic) -
     # the check of the replay's own code (rate, observer layout, valve driver state): with
     # every tick's measurements it reproduces the loop but for the controller's start-up
     # from rest and the Savitzky-Golay strut velocity the driver reads instead of the
-    # true one (measured 2.2 % RMS, r = 0.9998, 98.7 % within 1 V; 0.6 % with the true
-    # strut velocity and skip_s = 5 s)
+    # true one (measured 2.0 % RMS, r = 0.9998, 99.2 % within 1 V at the 1 kHz tick)
     m = replay_open_loop(at_rate.run, K, PLANT).agreement().loc["mean"]
-    assert relative_error(m) < 0.04
+    assert relative_error(m) < 0.03
     assert m["correlation"] > 0.999
-    assert m["within_tolerance"] > 0.95
+    assert m["within_tolerance"] > 0.98
     assert abs(m["lag_s"]) < 1e-3
     # the nearest other controller, bp-ts (the same rule base trained by BP alone),
-    # replayed on the same record: 5.0 % RMS, r = 0.9988, 90.9 % within 1 V (own: 2.4 %,
-    # r = 0.9997, 98.1 %): outside the bounds above
+    # replayed on the same record: 3.5 % RMS, r = 0.9994, 95.3 % within 1 V: outside the
+    # bounds above
     other = replay_open_loop(at_rate.run, "bp-ts", PLANT).agreement().loc["mean"]
-    assert relative_error(other) > 0.04
-    assert other["within_tolerance"] < 0.95
+    assert relative_error(other) > 0.03
+    assert other["within_tolerance"] < 0.97
 
 
 def test_same_controller_agrees_without_noise(clean: Synthetic) -> None:
@@ -67,12 +66,11 @@ def test_same_controller_agrees_without_noise(clean: Synthetic) -> None:
     # at 200 Hz the replay misses what the record cannot carry: the fuzzy rules take the
     # measured accelerations directly, and under the retuned controller 2 % of their
     # power (4 % of the force command's) lies above the record's 100 Hz Nyquist frequency;
-    # linear interpolation back to 500 Hz also damps 50-100 Hz. Measured 12.6 % RMS
-    # (1.67 V on 13.2 V), r = 0.992 (the test above shows the code itself is exact);
-    # a controller of another family is far outside (lqr 42 %, r = 0.91; skyhook 79 %,
-    # r = 0.67). bp-ts, vu-ts and ts-fixed (13-16 %, r > 0.987) are not separable at this
-    # rate: since the prescan of the tuning the fixed universe lies within 0.1 % of J of
-    # the variable one (fieldkit study limits --actuator valve).
+    # linear interpolation back to the 1 kHz tick also damps 50-100 Hz. Measured 10.0 % RMS
+    # (1.30 V on 13.1 V), r = 0.995 (the test above shows the code itself is exact);
+    # a controller of another family is far outside (lqr 46 %, r = 0.90; skyhook 60 %,
+    # r = 0.80). bp-ts, vu-ts and ts-fixed (10-14 %, r > 0.99) are not separable at this
+    # rate: the expansion factors move J by about 1 % (fieldkit study limits).
     assert relative_error(m) < 0.22
     assert m["correlation"] > 0.98
     assert abs(m["lag_s"]) < 2e-3
@@ -85,8 +83,8 @@ def test_same_controller_agrees_without_noise(clean: Synthetic) -> None:
 def test_same_controller_agrees_with_sensor_noise(noisy: Synthetic) -> None:
     rep = replay_open_loop(noisy.run, K, PLANT)
     m = rep.agreement().loc["mean"]
-    # the loop saw the noise at each 500 Hz tick, the replay its 200 Hz samples
-    # interpolated back, on top of the 200 Hz loss above (measured 22.4 % RMS, r = 0.977)
+    # the loop saw the noise at each 1 kHz tick, the replay its 200 Hz samples
+    # interpolated back, on top of the 200 Hz loss above (measured 15.9 % RMS, r = 0.987)
     assert relative_error(m) < 0.27
     assert m["correlation"] > 0.96
     assert abs(m["lag_s"]) < 5e-3

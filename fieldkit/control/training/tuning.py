@@ -35,16 +35,23 @@ from fieldkit.errors import FieldkitError, TrainingError
 
 TRAINING_SEEDS: tuple[int, ...] = (1000, 1001, 1002)
 """Road seeds tuning and training may use (evaluation uses 0..99)."""
-CONTROL_RATE_HZ = 500.0
-"""Control rate of the shipped fuzzy controllers [Hz]; the plant runs at 1 kHz.
+CONTROL_RATE_HZ = 1000.0
+"""Control rate of the shipped fuzzy controllers [Hz], the plant's rate (the issue's "50 s
+closed-loop run at 1 kHz").
 
-Why 500 Hz: the issue's speed target (a 50 s closed loop with the FNN controller in
-<= 0.2 s of CPU) leaves ~1.5 us per plant step for the controller once the plant itself
-has taken its share, and the observer + three FNN channels + inference cost ~2.5 us per
-tick (benchmarks/bench_control.py). Measured on the ideal actuator (tune_fuzzy, 160
-runs, J of Eq. 12 on training seed 1000 / improvement on evaluation seeds 0-7): 1 kHz
-J 1.650, 500 Hz J 1.716, 200 Hz (the IMU's log rate) J 1.944. 200 Hz costs a third of
-the improvement, 500 Hz a few per cent; the body modes (0.7-4 Hz) are 100x slower."""
+The first shipping ran them at 500 Hz to keep the FNN closed loop within the 0.2 s target
+on a slower machine. Measured since (``fieldkit study limits``, training roads, ideal
+actuator, the skyhook peer's gains in linear fuzzy channels): J of Eq. (12) 0.694 at 1 kHz
+against 1.628 at 500 Hz. A high-gain velocity term needs the fast tick, and the 500 Hz
+tuning could only settle for low gains. The cost is in ``benchmarks/bench_control.py``."""
+OBSERVER_SENSORS: tuple[str, ...] = ("corner_acc", "gyro")
+"""Sensors of the fuzzy controllers' observer: the strut-top accelerometers and the gyros.
+
+Measured as above (1 kHz, same gains): J 0.694 without the displacement sensors against
+4.12 with them. With the displacement channels the Kalman velocity estimates track the
+linear model's strut, not the real one, and a high skyhook gain on them drives the body
+(the heave improvement turns to -54 %). Fig. 5's observer study keeps its own sensor set
+(:mod:`fieldkit.control.tracking`)."""
 RULES = RuleBase(k_acc=1.0, k_vel=1.0, s_acc=0.5, s_vel=0.5)
 """Rule base of the shipped controllers: unit local gains (the channel scales carry the
 physical gains) stiffening by 50 % from ZO to NB/PB."""
@@ -106,11 +113,11 @@ def setup_from_dict(d: dict[str, Any]) -> TuningSetup:
 
 
 def observer_for(plant: Any, convention: str, rate_hz: float = 1000.0) -> np.ndarray:
-    """The packed Kalman observer the fuzzy controllers use (corner accelerometers, gyros,
-    displacement sensors; design road class D at 20 km/h in ``convention``)."""
+    """The packed Kalman observer the fuzzy controllers use (:data:`OBSERVER_SENSORS`;
+    design road class D at 20 km/h in ``convention``)."""
     from fieldkit.control.observer import KalmanTuning, observer_pack
 
-    tuning = KalmanTuning(road_convention=convention, sensors=("corner_acc", "gyro", "defl"))
+    tuning = KalmanTuning(road_convention=convention, sensors=OBSERVER_SENSORS)
     return observer_pack(plant, tuning, 1.0 / rate_hz)
 
 
@@ -197,20 +204,49 @@ class _Evaluator:
 
 PRESCAN_K_RATIOS: tuple[float, ...] = (0.1, 0.3, 0.6, 0.9)
 """Inertial gains ``K/J`` of the per-channel prescan (below the sampled loop's bound of
-about 1.2, :mod:`fieldkit.control.limits`)."""
+about 1.1 at 1 kHz, :mod:`fieldkit.control.limits`)."""
 PRESCAN_SKYHOOK: tuple[float, ...] = (1e4, 1e5, 3e5, 1e6, 3e6)
 """Skyhook gains of the prescan [N s/m] (heave) or [N m s/rad] (pitch, roll)."""
+
+
+LINEAR_EDGE_ACC = 50.0
+"""Acceleration at the universe edge of a linear channel pair [m/s^2 or rad/s^2]."""
+LINEAR_EDGE_VEL = 2.0
+"""Velocity at the universe edge of a linear channel pair [m/s or rad/s]."""
+
+
+def linear_channel(k_acc: float, k_vel: float) -> ChannelScales:
+    """Channel scales realising the linear pair ``F = -k_acc a - k_vel v`` (inertial gain
+    [N s^2/m or N m s^2/rad], skyhook gain [N s/m or N m s/rad]) with the rule base
+    :data:`RULES` near ZO: the output scale is the larger of the two terms at the edges
+    :data:`LINEAR_EDGE_ACC`, :data:`LINEAR_EDGE_VEL`, which the road never reaches, so the
+    universe's edge does not saturate the channel."""
+    force = max(LINEAR_EDGE_ACC * k_acc, LINEAR_EDGE_VEL * k_vel)
+    return ChannelScales(force / k_acc, force / k_vel, force)
 
 
 def _channel_vector(
     z: np.ndarray, ch: int, k_ratio: float, inertia: float, kv: float
 ) -> np.ndarray:
-    """``z`` with channel ``ch`` set to the linear pair (K = k_ratio * inertia, Kv), output
-    scale such that the acceleration at the universe edge is 50 m/s^2 (rad/s^2)."""
-    ka = k_ratio * inertia
-    force = 50.0 * ka
+    """``z`` with channel ``ch`` set to the linear pair ``(k_ratio * inertia, kv)``."""
+    sc = linear_channel(k_ratio * inertia, kv)
     out = z.copy()
-    out[3 * ch : 3 * ch + 3] = np.log([force / ka, force / kv, force])
+    out[3 * ch : 3 * ch + 3] = np.log([sc.acc, sc.vel, sc.force])
+    return out
+
+
+SIMPLEX_STEP = np.array([0.7] * 9 + [0.2])
+"""Edge of Nelder-Mead's first simplex in :func:`tune_fuzzy`: 0.7 in the logarithm of each
+channel scale (a factor of 2) and 0.2 in ``gamma``. scipy's default (5 % of each
+coordinate) is a step of 5 % in ``ln 3 m/s^2`` and leaves the small logs nearly fixed."""
+ALPHA_SIMPLEX_STEP = np.array([0.2, 0.1, 0.2, 0.1])
+"""Edge of the first simplex of :func:`tune_alpha` in ``(tau1, eps1, tau2, eps2)``."""
+
+
+def _simplex(z: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """``z`` and one vertex per coordinate moved by its ``step``."""
+    out = np.tile(np.asarray(z, dtype=float), (z.size + 1, 1))
+    out[1:] += np.diag(step)
     return out
 
 
@@ -256,7 +292,12 @@ def tune_fuzzy(
         cost,
         z0,
         method="Nelder-Mead",
-        options={"maxfev": max_evals, "xatol": 1e-3, "fatol": 1e-4, "initial_simplex": None},
+        options={
+            "maxfev": max_evals,
+            "xatol": 1e-3,
+            "fatol": 1e-4,
+            "initial_simplex": _simplex(z0, SIMPLEX_STEP),
+        },
     )
     return build(res.x), float(res.fun)
 
@@ -278,8 +319,12 @@ def tune_alpha(
     def cost(v: np.ndarray) -> float:
         return ev.j(base.with_(universe="classic", alpha=alpha_of(v), label="vu-ts"))
 
+    v0 = np.array([0.5, 0.3, 0.5, 0.3])
     res = scipy.optimize.minimize(
-        cost, np.array([0.5, 0.3, 0.5, 0.3]), method="Nelder-Mead", options={"maxfev": max_evals}
+        cost,
+        v0,
+        method="Nelder-Mead",
+        options={"maxfev": max_evals, "initial_simplex": _simplex(v0, ALPHA_SIMPLEX_STEP)},
     )
     return alpha_of(res.x), float(res.fun)
 
