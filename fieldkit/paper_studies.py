@@ -62,6 +62,16 @@ def _report_table(study: StudyTable, name: str) -> ComparisonTable:
     for ctrl, eff in study.effort.items():
         parts = ", ".join(f"{k} {float(v):.4g}" for k, v in eff.items())
         effort_notes.append(f"control effort of {ctrl} (mean per corner): {parts}")
+    from fieldkit.control.studies import SETTLE_S
+
+    for ctrl, imp in study.settled_improvement_pct().items():
+        if ctrl == "passive":
+            continue
+        effort_notes.append(
+            f"improvement of {ctrl} on the RMS after the start-up (t >= {SETTLE_S:g} s; the "
+            f"roads start at a random height under a vehicle at rest): body / pitch / roll "
+            f"{imp[0]:.1f} / {imp[1]:.1f} / {imp[2]:.1f} %"
+        )
     seeds = f"mean over road seeds {list(study.seeds)}" if study.seeds else "deterministic obstacle"
     build = table3_comparison if study.table == "table3" else table4_comparison
     table = build(means, actuator=study.actuator, notes=[f"{study.metric}, {seeds}", *effort_notes])

@@ -173,6 +173,15 @@ def fig8_study(
 
 
 # --- Tables 3 and 4 ----------------------------------------------------------------------
+SETTLE_S = 2.0
+"""Start of the settled Table 4 window [s]. The Eq. (8) roads start at a random height (up
+to 12 cm on the evaluation seeds) under a vehicle at rest at zero, so the first second
+holds a start-up step that is no part of driving. The paper's 50 s RMS includes it (and
+the ``paper`` preset is calibrated on it); the settled RMS, from this time to the end, is
+shown beside it. Measured (ideal actuator, seeds 0-7): AFSA-BP&T-S roll RMS 0.085 rad/s^2
+over 50 s, 0.036 after 2 s; on seed 7 the start-up alone doubles it."""
+
+
 @dataclass(frozen=True, eq=False)
 class ComparisonTable:
     """Table 3 or 4 for one actuator: one row per controller."""
@@ -187,6 +196,15 @@ class ComparisonTable:
     """controller -> mean control effort (:data:`EFFORT_COLUMNS`)."""
     seeds: tuple[int, ...] = ()
     """Road seeds of the runs (empty for the deterministic obstacle)."""
+    settled: dict[str, np.ndarray] = field(default_factory=dict)
+    """Table 4 only: controller -> (n_runs, 3) RMS from :data:`SETTLE_S` to the end."""
+
+    def settled_improvement_pct(self) -> dict[str, np.ndarray]:
+        """controller -> improvement of the settled RMS against passive [%] (3,)."""
+        if "passive" not in self.settled:
+            return {}
+        ref = self.settled["passive"].mean(axis=0)
+        return {k: 100.0 * (1.0 - v.mean(axis=0) / ref) for k, v in self.settled.items()}
 
     @property
     def metric(self) -> str:
@@ -357,9 +375,11 @@ def comparison_study(
     ctrls = {"passive": None, **ctrls}
     roads = table_roads(table, plant, n_seeds, duration_s)
     values: dict[str, np.ndarray] = {}
+    settled: dict[str, np.ndarray] = {}
     effort: dict[str, pd.Series] = {}
     for name, c in ctrls.items():
         rows = []
+        late = []
         eff = []
         for inp in roads:
             r = simulate(plant, inp, c, actuator=actuator)
@@ -367,11 +387,14 @@ def comparison_study(
                 rows.append([r.ptp(s, 0.0, 10.0) for s in SIGNALS])
             else:
                 rows.append([r.rms(s) for s in SIGNALS])
+                late.append([r.rms(s, SETTLE_S, None) for s in SIGNALS])
             eff.append(_effort(r))
         values[name] = np.asarray(rows)
+        if late:
+            settled[name] = np.asarray(late)
         effort[name] = pd.concat(eff, axis=1).mean(axis=1)
     seeds = tuple(range(n_seeds)) if table == "table4" else ()
-    return ComparisonTable(table, actuator, values, effort, seeds)
+    return ComparisonTable(table, actuator, values, effort, seeds, settled)
 
 
 # --- command line ------------------------------------------------------------------------

@@ -157,3 +157,17 @@ def test_fig8_data_is_the_record_the_shipped_models_learnt() -> None:
     assert len(data.x_train) == prov["data"]["n_train"]
     with pytest.raises(ParameterError, match="unknown actuator 'magic'"):
         studies.fig8_data("magic")
+
+
+def test_table4_settled_rms_is_the_rms_after_the_start_up() -> None:
+    tab = studies.comparison_study(["skyhook"], actuator="ideal", n_seeds=1, duration_s=6.0)
+    assert set(tab.settled) == {"passive", "skyhook"}
+    road = studies.table_roads("table4", PLANT, 1, 6.0)[0]
+    direct = simulate(PLANT, road, get_controller("skyhook", actuator="ideal", plant=PLANT),
+                      actuator="ideal")  # fmt: skip
+    want = [direct.rms(s, studies.SETTLE_S, None) for s in studies.SIGNALS]
+    np.testing.assert_allclose(tab.settled["skyhook"][0], want, rtol=1e-12)
+    imp = tab.settled_improvement_pct()
+    np.testing.assert_allclose(imp["passive"], 0.0, atol=1e-12)
+    ref = tab.settled["passive"][0]
+    np.testing.assert_allclose(imp["skyhook"], 100.0 * (1.0 - np.asarray(want) / ref), rtol=1e-12)
