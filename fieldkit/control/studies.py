@@ -54,12 +54,20 @@ EFFORT_COLUMNS: tuple[str, ...] = (
     "rms_voltage_v",
     "mean_hydraulic_power_w",
     "mean_actuator_power_w",
+    "rms_defl_m",
+    "max_defl_m",
+    "rms_tyre_dyn_n",
 )
 """Control effort per corner, averaged over corners and runs: RMS and peak active force
 [N], RMS oil flow [L/min] (for the ideal actuator the flow ``A1 * v`` a cylinder would need
 to follow the strut), RMS valve voltage [V] (0 for the ideal actuator), mean pump power
 ``Ps * Q`` into the lift valve [W] and mean mechanical power ``f * v`` the actuator delivers
-to the strut motion [W]."""
+to the strut motion [W]. Beside them the other two corners of the ride trade-off: the
+suspension working space (RMS strut deflection [m], mean over corners, and the largest
+deflection over the four corners [m]; every column, like the peak force, averaged over the
+runs) and the road holding (RMS dynamic tyre
+force [N]). Isolating the body costs stroke and tyre-load variation; a table of
+accelerations alone would hide it."""
 
 
 def _paper(key: str) -> Any:
@@ -326,6 +334,9 @@ def _effort(result: Any) -> pd.Series:
             "rms_voltage_v": float(ce["rms_voltage_v"].mean()),
             "mean_hydraulic_power_w": float(ce["mean_hydraulic_power_w"].mean()),
             "mean_actuator_power_w": float(ce["mean_actuator_power_w"].mean()),
+            "rms_defl_m": float(np.sqrt(np.mean(result.deflection_m**2, axis=0)).mean()),
+            "max_defl_m": float(np.max(np.abs(result.deflection_m))),
+            "rms_tyre_dyn_n": float(np.sqrt(np.mean(result.tyre_force_dyn_n**2, axis=0)).mean()),
         }
     )
 

@@ -75,6 +75,7 @@ from fieldkit.plant.signals import (
 from fieldkit.plant.strut import (
     Packed,
     damper_force,
+    end_stop_force,
     gas_force_dynamic,
     pack_strut,
     strut_force_dynamic,
@@ -146,7 +147,8 @@ def _deriv(
         p, r = bp[BP_P + i], bp[BP_R + i]
         defl = zb + p * ph + r * th - x[3 + i]  # Eq. (5): z_s - z_u
         drate = vzb + p * vph + r * vth - x[10 + i]
-        f_s = strut_force_dynamic(-defl, -drate, sp)  # Eq. (1), xL = -defl
+        f_eq1 = strut_force_dynamic(-defl, -drate, sp)  # Eq. (1), xL = -defl
+        f_s = f_eq1 + end_stop_force(-defl, sp)  # the passive strut, end stops included
         if act_kind == ACT_IDEAL:
             f_a = f_cmd[i]
             flow = 0.0
@@ -166,7 +168,7 @@ def _deriv(
                 f_tot = gas_force_dynamic(x_p - defl, sp) + damper_force(
                     -drate + ap[AP_LAM] * v_p, sp
                 )
-                f_a = f_tot - f_s
+                f_a = f_tot - f_eq1
         q_i = q[k, i] + w * (q[k1, i] - q[k, i])
         t_dyn = -bp[BP_KT] * (x[3 + i] - q_i) - bp[BP_CT] * (x[10 + i] - qd[k, i])
         t_dyn = max(t_dyn, -bp[BP_T0 + i])  # lift-off: the tyre cannot pull

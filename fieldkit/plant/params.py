@@ -92,6 +92,15 @@ class HpsParams:
     ``c_eq = c2 * E|v|^3 / E v^2 = 2*sqrt(2/pi) * c2 * sigma``). 0.127 m/s is the RMS strut
     velocity of the passive ``paper`` plant on class D at 20 km/h (paper convention),
     measured with :func:`fieldkit.plant.engine.simulate`."""
+    travel_m: float = 0.150
+    """Cylinder travel either side of the ride height [m]: the 300 mm stroke with the ride
+    height at mid-stroke that the actuator assumes (``ActuatorParams.
+    max_active_displacement_m``; unpublished). Beyond it the end stops act."""
+    end_stop_stiffness_npm: float = 5.0e6
+    """Stiffness of the elastomer end stops [N/m] (assumed): 50 kN at 10 mm overlap. The
+    passive plant never reaches them on the paper's roads (largest deflection 56 mm on the
+    Table 4 roads); they bound what an active force can do with the stroke (an unbounded
+    stroke let the ideal-actuator LQR use 0.30 m)."""
     max_compression_fraction: float = 0.8
     """Bump stop: the gas volume may shrink to ``1 - max_compression_fraction`` of Va0 at
     most [-]; beyond, Eq. (1)'s elastic force is held (the strut bottoms out). Eq. (1) is
@@ -115,6 +124,8 @@ class HpsParams:
             reynolds_number=self.reynolds_number,
             damper_linearisation_velocity_rms_mps=self.damper_linearisation_velocity_rms_mps,
             max_compression_fraction=self.max_compression_fraction,
+            travel_m=self.travel_m,
+            end_stop_stiffness_npm=self.end_stop_stiffness_npm,
         )
         if self.area_rod_m2 >= self.area_rodless_m2:
             raise ParameterError(

@@ -48,6 +48,7 @@ def _rhs_factory(
     t0 = [float(v) for v in s.static_tyre_load_n]
     f0, e, r_ix = h.charge_force_n, h.gas_energy_j, h.polytropic_index
     x_stop = h.max_compression_m
+    travel, k_stop = h.travel_m, h.end_stop_stiffness_npm
     c2c, c2e = h.c2_comp_Ns2pm2, h.c2_ext_Ns2pm2
     q = inputs.q_m.tolist()
     dt = 1.0 / inputs.fs_hz
@@ -68,7 +69,9 @@ def _rhs_factory(
             vl = -(vzb + p * vph + r * vth - x[10 + i])
             gas = f0 * ((e / (e - f0 * min(xl, x_stop))) ** r_ix - 1.0)  # Eq. (1)
             damp = (c2c if vl >= 0.0 else -c2e) * vl * vl
-            strut = gas + damp
+            over = max(abs(xl) - travel, 0.0)
+            stop = k_stop * over if xl > 0.0 else -k_stop * over  # end stops
+            strut = gas + damp + stop
             qq = (1.0 - w) * qa[i] + w * qb[i]
             qqd = (qb[i] - qa[i]) / dt  # rate of the linear interpolant
             tyre = max(-kt * (x[3 + i] - qq) - ct * (x[10 + i] - qqd), -t0[i])

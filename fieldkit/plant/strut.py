@@ -38,7 +38,11 @@ SP_MAX_COMPRESSION = 5
 """Bump-stop compression [m]."""
 SP_GAS_PRESSURE = 6
 """pa0 [Pa]."""
-N_SP = 7
+SP_TRAVEL = 7
+"""Travel either side of the ride height before the end stops [m]."""
+SP_STOP_K = 8
+"""End-stop stiffness [N/m]."""
+N_SP = 9
 Packed = np.ndarray | tuple[float, ...]
 """A packed parameter vector as the compiled functions take it: the float64 array of a
 ``pack_*`` function, or its values as a tuple (what the engine passes: a tuple is a value,
@@ -55,6 +59,8 @@ def pack_strut(hps: HpsParams) -> np.ndarray:
     sp[SP_C2_EXT] = hps.c2_ext_Ns2pm2
     sp[SP_MAX_COMPRESSION] = hps.max_compression_m
     sp[SP_GAS_PRESSURE] = hps.gas_pressure_pa
+    sp[SP_TRAVEL] = hps.travel_m
+    sp[SP_STOP_K] = hps.end_stop_stiffness_npm
     return sp
 
 
@@ -78,6 +84,26 @@ def damper_force(v_l: float, sp: Packed) -> float:
     if v_l >= 0.0:
         return float(sp[SP_C2_COMP] * v_l * v_l)
     return float(-sp[SP_C2_EXT] * v_l * v_l)
+
+
+@njit(cache=True, error_model="numpy")
+def end_stop_force(x_l: float, sp: Packed) -> float:
+    """Force of the end stops on the body [N], positive up, at compression ``x_l`` [m]:
+    ``k (x_l - travel)`` past the travel in compression, ``-k (-x_l - travel)`` past it in
+    extension, zero between (not part of Eq. (1); see ``HpsParams.travel_m``)."""
+    t = sp[SP_TRAVEL]
+    if x_l > t:
+        return float(sp[SP_STOP_K] * (x_l - t))
+    if x_l < -t:
+        return float(sp[SP_STOP_K] * (x_l + t))
+    return 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def end_stop_potential(x_l: float, sp: Packed) -> float:
+    """Energy stored in the end stops [J] at compression ``x_l`` [m]: ``k overlap^2 / 2``."""
+    over = max(abs(x_l) - sp[SP_TRAVEL], 0.0)
+    return float(0.5 * sp[SP_STOP_K] * over * over)
 
 
 @njit(cache=True, error_model="numpy")

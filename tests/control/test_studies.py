@@ -52,6 +52,14 @@ def test_table4_passive_row_is_a_direct_simulation() -> None:
     assert tab.effort["lqr"]["rms_force_n"] == pytest.approx(
         float(np.sqrt(np.mean(lqr_run.act_force_n**2, axis=0)).mean()), rel=1e-12
     )
+    defl = lqr_run.deflection_m
+    assert tab.effort["lqr"]["rms_defl_m"] == pytest.approx(
+        float(np.sqrt(np.mean(defl**2, axis=0)).mean()), rel=1e-12
+    )
+    assert tab.effort["lqr"]["max_defl_m"] == float(np.max(np.abs(defl)))
+    assert tab.effort["lqr"]["rms_tyre_dyn_n"] == pytest.approx(
+        float(np.sqrt(np.mean(lqr_run.tyre_force_dyn_n**2, axis=0)).mean()), rel=1e-12
+    )
     df = tab.to_pandas()
     assert list(df.index) == ["passive", "lqr"]
     assert df.loc["passive", "body_acc_improvement_pct"] == 0.0

@@ -3,6 +3,8 @@ actuators, spectra, errors, and the result object."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -14,7 +16,13 @@ from fieldkit.plant.params import get_preset
 from fieldkit.plant.reference import simulate_reference
 from fieldkit.plant.road import ObstacleSpec, WheelInputs, make_wheel_inputs, obstacle_inputs
 from fieldkit.plant.signals import N_Y
-from fieldkit.plant.strut import gas_force_dynamic, gas_potential_dynamic, pack_strut
+from fieldkit.plant.strut import (
+    end_stop_force,
+    end_stop_potential,
+    gas_force_dynamic,
+    gas_potential_dynamic,
+    pack_strut,
+)
 
 PAPER = get_preset("paper")
 V20 = 20.0 / 3.6
@@ -63,7 +71,12 @@ def _energy(r, plant) -> np.ndarray:  # type: ignore[no-untyped-def]
         + s.unsprung_mass_kg * np.sum(x[:, 10:14] ** 2, axis=1)
     )
     sp = pack_strut(plant.hps)
-    strut = np.array([[gas_potential_dynamic(-d, sp) for d in row] for row in r.deflection_m])
+    strut = np.array(
+        [
+            [gas_potential_dynamic(-d, sp) + end_stop_potential(-d, sp) for d in row]
+            for row in r.deflection_m
+        ]
+    )
     tyre = 0.5 * s.tyre_stiffness_npm * np.sum((x[:, 3:7] - r.q_m) ** 2, axis=1)
     return np.asarray(ke + strut.sum(axis=1) + tyre)
 
@@ -85,13 +98,20 @@ def _multisine_road(duration_s: float, seed: int, fs: float = 1000.0) -> WheelIn
     return WheelInputs(t, q, qd, np.full(t.size, 5.0), f"multisine seed={seed}", fs)
 
 
-def test_energy_balance_of_the_passive_system() -> None:
+@pytest.mark.parametrize("travel_m", [None, 0.002])
+def test_energy_balance_of_the_passive_system(travel_m: float | None) -> None:
     # Input work of the road through the tyres = change of stored energy (kinetic, Eq. 1 gas
-    # spring, tyre springs) + dissipation (tyre damping and Eq. (1) flow losses), each from
-    # the logged histories with the trapezoid rule. The road is smooth (multi-sine) so the
-    # quadrature error is O(dt^2) ~ 1e-5 relative; 1 % fails for any missing or wrong term.
+    # spring, end stops, tyre springs) + dissipation (tyre damping and Eq. (1) flow losses),
+    # each from the logged histories with the trapezoid rule. The road is smooth (multi-sine)
+    # so the quadrature error is O(dt^2) ~ 1e-5 relative; 1 % fails for any missing or wrong
+    # term. With a 2 mm travel every strut works in its end stops.
+    plant = (
+        PAPER
+        if travel_m is None
+        else PAPER.with_(hps=dataclasses.replace(PAPER.hps, travel_m=travel_m))
+    )
     w = _multisine_road(10.0, seed=5)
-    r = simulate(PAPER, w)
+    r = simulate(plant, w)
     tyre_total = r.tyre_force_dyn_n + r.static_tyre_load_n
     assert tyre_total.min() > 0.0  # no lift-off, so the tyre potential is 1/2 kt dz^2
     # The engine's road is piecewise linear: over step k its rate is the constant slope
@@ -106,12 +126,14 @@ def test_energy_balance_of_the_passive_system() -> None:
     t_b = -s.tyre_stiffness_npm * (zu[1:] - q[1:]) - s.tyre_damping_Nspm * rel_b
     w_in = float(np.sum(qd[:-1] * (t_a + t_b)) * dt / 2)
     tyre_diss = float(np.sum(s.tyre_damping_Nspm * (rel_a**2 + rel_b**2)) * dt / 2)
-    sp = pack_strut(PAPER.hps)
-    gas = np.vectorize(lambda d: gas_force_dynamic(-d, sp))(r.deflection_m)
+    sp = pack_strut(plant.hps)
+    gas = np.vectorize(lambda d: gas_force_dynamic(-d, sp) + end_stop_force(-d, sp))(r.deflection_m)
     f_damp = r.strut_force_dyn_n - gas  # the Eq. (1) flow-loss force
     strut_diss = np.trapezoid(np.sum(f_damp * (-r.deflection_rate_mps), axis=1), r.t_s)
     w_diss = tyre_diss + strut_diss
-    e = _energy(r, PAPER)
+    e = _energy(r, plant)
+    if travel_m is not None:
+        assert np.max(np.abs(r.deflection_m)) > 2.0 * travel_m  # the stops did work
     assert w_diss > 0.5 * w_in  # dissipation is a large term, not a rounding
     assert abs(w_in - (e[-1] - e[0] + w_diss)) < 0.01 * w_in
 
@@ -365,3 +387,19 @@ def test_result_object() -> None:
         r.rms("nope")
     with pytest.raises(AnalysisError, match="no samples"):
         r.rms("body_acc", 10.0, 11.0)
+
+
+def test_end_stops_engine_agrees_with_reference_and_limits_the_stroke() -> None:
+    # a travel of 2 mm so that the multi-sine road drives every strut into its stops; the
+    # two implementations must still agree, and the stroke is smaller than without stops
+    hps = dataclasses.replace(PAPER.hps, travel_m=0.002)
+    plant = PAPER.with_(hps=hps)
+    w = _multisine_road(2.0, seed=7)
+    r = simulate(plant, w)
+    assert np.max(np.abs(r.deflection_m)) > 0.004  # well into the stops
+    ref = simulate_reference(plant, w, rtol=1e-6, atol=1e-9)
+    for j in range(3):
+        err = np.sqrt(np.mean((r.acc[:, j] - ref.acc[:, j]) ** 2))
+        assert err < 0.01 * np.sqrt(np.mean(ref.acc[:, j] ** 2))
+    free = simulate(PAPER, w)
+    assert np.max(np.abs(r.deflection_m)) < np.max(np.abs(free.deflection_m))

@@ -66,3 +66,20 @@ def test_bump_stop_holds_the_force(hps: HpsParams) -> None:
     f = strut_force(hps, x, np.zeros(2))
     assert np.all(np.isfinite(f))
     assert f[0] == f[1]
+
+
+def test_end_stops_closed_form_and_potential() -> None:
+    from fieldkit.plant.strut import end_stop_force, end_stop_potential
+
+    hps = get_preset("paper").hps
+    sp = pack_strut(hps)
+    t, k = hps.travel_m, hps.end_stop_stiffness_npm
+    assert end_stop_force(0.0, sp) == 0.0
+    assert end_stop_force(0.99 * t, sp) == 0.0
+    assert end_stop_force(-0.99 * t, sp) == 0.0
+    # compressed past the travel the stop pushes the body up, extended past it pulls down
+    assert end_stop_force(t + 0.01, sp) == pytest.approx(k * 0.01, rel=1e-12)
+    assert end_stop_force(-t - 0.01, sp) == pytest.approx(-k * 0.01, rel=1e-12)
+    for x in (t + 0.02, -t - 0.03):
+        ref, _ = quad(lambda s: end_stop_force(s, sp), 0.0, x, points=[t, -t])
+        assert end_stop_potential(x, sp) == pytest.approx(ref, rel=1e-9)
