@@ -1,4 +1,4 @@
-"""The hydro-pneumatic strut force of Eq. (1) and its linearisation.
+"""The hydro-pneumatic strut force of Eq. (1), the cylinder's end stops, and the linearisation.
 
 Eq. (1) splits the strut force into the gas spring ``F_s`` and the flow losses ``F_c``::
 
