@@ -141,3 +141,18 @@ def test_bad_inputs_are_rejected() -> None:
         TuningSetup(seeds=(0,))
     with pytest.raises(TrainingError, match="shape"):
         TrainingData(np.zeros((3, 3)), np.zeros((3, 2)), np.zeros((1, 2)), np.zeros((1, 2)))
+
+
+def test_weight_box_follows_the_targets() -> None:
+    from fieldkit.control import fnn
+    from fieldkit.control.training.hybrid import TrainHyper
+
+    t = np.array([[0.1, 0.2], [0.3, 0.25]])
+    assert TrainHyper().weight_box(t) == (0.0, pytest.approx(0.6))
+    assert TrainHyper(w_box="fixed", w_low=0.1, w_high=1.5).weight_box(t) == (0.1, 1.5)
+    assert TrainHyper().weight_box(np.full((2, 2), 5.0))[1] == fnn.ALPHA_MAX  # capped
+    # model files written before the option searched the fixed box
+    assert TrainHyper.from_dict({}).w_box == "fixed"
+    assert TrainHyper.from_dict(TrainHyper().to_dict()).w_box == "data"
+    with pytest.raises(ParameterError, match="w_box"):
+        TrainHyper(w_box="auto")

@@ -29,7 +29,7 @@ from fieldkit.control.training.afsa import AfsaHyper, afsa_minimise
 from fieldkit.control.training.bp import BpHyper, bp_train
 from fieldkit.control.training.pso import PsoHyper, pso_minimise
 from fieldkit.control.training.target import ERROR_RATE_DEFINITION, TrainingData, error_rate
-from fieldkit.errors import TrainingError, unknown_name
+from fieldkit.errors import ParameterError, TrainingError, unknown_name
 
 METHODS: tuple[str, ...] = ("bp", "afsa", "pso-bp", "afsa-bp")
 """Training methods accepted by :func:`train`."""
@@ -54,8 +54,16 @@ class TrainHyper:
     batch
         Training samples the global phases evaluate the cost on.
     w_low, w_high
-        Box of the rule weights for random starts and the global phases (the expansion
-        factors live in ``[eps, 1 + eps]``).
+        Box of the rule weights for random starts and the global phases when ``w_box`` is
+        ``"fixed"``.
+    w_box
+        ``"data"`` (default): the box is ``[0, 2 * max(e')]`` over the training targets
+        (capped at the network's output limit), so every method starts and searches where
+        the ideal expansion factors are; ``"fixed"``: ``[w_low, w_high]``. Why: a fixed
+        ``[0, 2]`` box suits factors near 1, but the tuned classic universe of the ideal
+        actuator asks for factors of 0.12-0.6, and the network drawn from ``[0, 2]``
+        started at ~1000 % error; AFSA alone, searching that 126-dimensional box, ended at
+        650 % (measured, ``fieldkit study fig8 --seeds 5``, before this option).
     """
 
     afsa: AfsaHyper = field(default_factory=AfsaHyper)
@@ -64,6 +72,17 @@ class TrainHyper:
     batch: int = 400
     w_low: float = 0.0
     w_high: float = 2.0
+    w_box: str = "data"
+
+    def __post_init__(self) -> None:
+        if self.w_box not in ("data", "fixed"):
+            raise ParameterError(f"TrainHyper.w_box = {self.w_box!r}: valid are data, fixed")
+
+    def weight_box(self, targets: np.ndarray) -> tuple[float, float]:
+        """The rule-weight box for training targets ``targets`` (see ``w_box``)."""
+        if self.w_box == "fixed":
+            return self.w_low, self.w_high
+        return 0.0, float(min(2.0 * float(np.max(targets)), fnn.ALPHA_MAX))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (for provenance)."""
@@ -79,6 +98,7 @@ class TrainHyper:
             batch=int(d.get("batch", 400)),
             w_low=float(d.get("w_low", 0.0)),
             w_high=float(d.get("w_high", 2.0)),
+            w_box=str(d.get("w_box", "fixed")),  # files before the option used the box
         )
 
 
@@ -165,7 +185,8 @@ def train(
     hyper = hyper or TrainHyper()
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    lo, hi = fnn.parameter_bounds(hyper.w_low, hyper.w_high)
+    w_low, w_high = hyper.weight_box(data.t_train)
+    lo, hi = fnn.parameter_bounds(w_low, w_high)
     nb = min(hyper.batch, len(data.x_train))
     idx = rng.choice(len(data.x_train), size=nb, replace=False)
     xb, tb = data.x_train[idx], data.t_train[idx]
@@ -180,7 +201,7 @@ def train(
     hist: list[float] = []
     n_eval = 0
     if method == "bp":
-        theta = fnn.random_vector(rng, hyper.w_low, hyper.w_high)
+        theta = fnn.random_vector(rng, w_low, w_high)
     elif method in ("afsa", "afsa-bp"):
         res = afsa_minimise(cost, lo, hi, hyper.afsa, rng)
         theta, n_eval = res.x_best, res.n_evaluations
