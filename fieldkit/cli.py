@@ -403,14 +403,18 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
         print(fig5_study(args.seed, steady_state=True).to_pandas().to_string())
         return 0
-    table = ps._report_table(
-        ps._table_task(args.study_command, args.actuator, args.seeds),
-        args.study_command if args.actuator == "valve" else f"{args.study_command}-ideal",
-    )
+    study = ps._table_task(args.study_command, args.actuator, args.seeds)
+    name = args.study_command if args.actuator == "valve" else f"{args.study_command}-ideal"
+    table = ps._report_table(study, name)
+    cost = ps._cost_table(study, f"{name}-cost")
     print(table.to_text())
+    print()
+    print(cost.to_text())
     if args.out:
-        table.to_csv(Path(args.out))
-        print(f"wrote {args.out}")
+        out = Path(args.out)
+        table.to_csv(out)
+        cost_out = cost.to_csv(out.with_name(f"{out.stem}-cost{out.suffix}"))
+        print(f"wrote {out} and {cost_out}")
     return 0
 
 

@@ -107,3 +107,38 @@ def test_ingest_on_a_local_dask_cluster_equals_the_local_run(tmp_path: Path) -> 
     assert main(["ingest", str(campaign), "--store", str(local), "--workers", "1"]) == 0
     assert main(["ingest", str(campaign), "--store", str(dask), "--cluster", "local:2"]) == 0
     assert store_fingerprint(RunStore(local)) == store_fingerprint(RunStore(dask))
+
+
+def test_study_table3_prints_and_writes_the_table_and_its_costs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "t3.csv"
+    assert main(["study", "table3", "--actuator", "ideal", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "Table 3" in text
+    assert "what each controller costs" in text
+    table = pd.read_csv(out, index_col=0)
+    cost = pd.read_csv(tmp_path / "t3-cost.csv", index_col=0)
+    assert list(table.index) == list(cost.index)
+    assert cost.loc["passive", "RMS active force per corner [kN] fieldkit"] == 0.0
+    assert cost.loc["lqr", "Peak strut deflection [mm] fieldkit"] > 0.0
+    # the obstacle is deterministic: no settled-RMS columns on Table 3
+    assert not any("after 2 s" in c for c in cost.columns)
+
+
+def test_cost_table_is_the_studys_effort_in_display_units() -> None:
+    from fieldkit import paper_studies as ps
+    from fieldkit.control import studies
+
+    study = studies.comparison_study(["skyhook"], actuator="ideal", n_seeds=1, duration_s=4.0)
+    cost = ps._cost_table(study, "t4-cost").to_pandas()
+    eff = study.effort["skyhook"]
+    assert cost.loc["skyhook", "RMS active force per corner [kN] fieldkit"] == pytest.approx(
+        eff["rms_force_n"] / 1e3
+    )
+    assert cost.loc["skyhook", "RMS strut deflection [mm] fieldkit"] == pytest.approx(
+        eff["rms_defl_m"] * 1e3
+    )
+    settled = study.settled_improvement_pct()["skyhook"]
+    col = "Roll angle acceleration improvement after 2 s RMS [%] fieldkit"
+    assert cost.loc["skyhook", col] == pytest.approx(settled[2])

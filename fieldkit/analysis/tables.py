@@ -45,6 +45,11 @@ class MetricSpec:
     """Decimals shown (default: 3 for values, 1 for rates and ``%`` values)."""
 
 
+def _metric_head(m: MetricSpec) -> str:
+    """Column heading of a metric: label, statistic (when there is one) and unit."""
+    return " ".join(part for part in (m.label, m.statistic) if part) + f" [{m.unit}]"
+
+
 BODY_METRICS: tuple[MetricSpec, ...] = (
     MetricSpec("body_acc", "Sprung mass acceleration", "m/s^2"),
     MetricSpec("pitch_acc", "Pitch angle acceleration", "rad/s^2"),
@@ -321,7 +326,7 @@ class ComparisonTable:
 
     def _cells(self, row: str, m: MetricSpec) -> list[tuple[str, float | None, str]]:
         """(column heading, value, unit) of one metric group of one row."""
-        head = f"{m.label} {m.statistic} [{m.unit}]"
+        head = _metric_head(m)
         paper_v = self.paper.values.get(row, {}).get(m.key) if self.paper else None
         out = [(f"{head} fieldkit", self.values[row].get(m.key), m.unit)]
         if self.paper is not None:
@@ -368,8 +373,7 @@ class ComparisonTable:
         first = self.rows[0]
         groups = [(m, self._cells(first, m)) for m in self.metrics]
         head1 = "".join(
-            f'<th colspan="{len(cells)}">{e(m.label)} {e(m.statistic)} [{e(m.unit)}]</th>'
-            for m, cells in groups
+            f'<th colspan="{len(cells)}">{e(_metric_head(m))}</th>' for m, cells in groups
         )
         sub = []
         for _, cells in groups:
