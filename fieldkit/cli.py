@@ -405,8 +405,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
         return 0
     study = ps._table_task(args.study_command, args.actuator, args.seeds)
     name = args.study_command if args.actuator == "valve" else f"{args.study_command}-ideal"
-    table = ps._report_table(study, name)
-    cost = ps._cost_table(study, f"{name}-cost")
+    table = study.to_report_table(name)
+    cost = study.cost_table(f"{name}-cost")
     print(table.to_text())
     print()
     print(cost.to_text())

@@ -26,7 +26,7 @@ import pandas as pd
 if TYPE_CHECKING:
     from fieldkit.analysis.spectra import Spectrum
     from fieldkit.analysis.tables import ComparisonTable
-    from fieldkit.control.studies import ComparisonTable as StudyTable
+    from fieldkit.control.studies import StudyResult
     from fieldkit.report.html import FigureBlock
 
 STUDY_CONTROLLERS: tuple[str, ...] = ("passive", "bp-ts", "afsa-bp-ts", "skyhook", "lqr")
@@ -50,93 +50,6 @@ class StudyOutputs:
     figures: list[FigureBlock] = field(default_factory=list)
     seconds: dict[str, float] = field(default_factory=dict)
     """Wall time of each study [s]."""
-
-
-def _report_table(study: StudyTable, name: str) -> ComparisonTable:
-    """Convert a :class:`fieldkit.control.studies.ComparisonTable` into the report's table
-    (the control effort and the other costs are :func:`_cost_table`)."""
-    from fieldkit.analysis.tables import table3_comparison, table4_comparison
-
-    means = {k: dict(zip(BODY, map(float, v), strict=True)) for k, v in study.means().items()}
-    seeds = f"mean over road seeds {list(study.seeds)}" if study.seeds else "deterministic obstacle"
-    build = table3_comparison if study.table == "table3" else table4_comparison
-    notes = [
-        f"{study.metric}, {seeds}",
-        f"what each controller costs (force, flow, power, stroke, tyre load): table {name}-cost",
-    ]
-    table = build(means, actuator=study.actuator, notes=notes)
-    return dataclasses.replace(table, name=name, title=f"{table.title} - {study.actuator} actuator")
-
-
-COST_METRICS: tuple[tuple[str, str, str, float], ...] = (
-    ("rms_force_n", "RMS active force per corner", "kN", 1e-3),
-    ("max_force_n", "Peak active force", "kN", 1e-3),
-    ("rms_flow_lpm", "RMS oil flow per corner", "L/min", 1.0),
-    ("rms_voltage_v", "RMS valve voltage", "V", 1.0),
-    ("mean_hydraulic_power_w", "Mean pump power per corner", "kW", 1e-3),
-    ("mean_actuator_power_w", "Mean actuator power per corner", "kW", 1e-3),
-    ("rms_defl_m", "RMS strut deflection", "mm", 1e3),
-    ("max_defl_m", "Peak strut deflection", "mm", 1e3),
-    ("rms_tyre_dyn_n", "RMS dynamic tyre force", "kN", 1e-3),
-)
-"""Columns of the cost table: key of :data:`fieldkit.control.studies.EFFORT_COLUMNS`,
-heading, display unit, factor from the SI value."""
-
-
-def _cost_table(study: StudyTable, name: str) -> ComparisonTable:
-    """What each controller of a Table 3 / 4 study costs: control effort, suspension working
-    space and road holding (means over corners and runs), and for Table 4 the improvement
-    after the start-up (t >= ``SETTLE_S``)."""
-    from fieldkit.analysis.tables import BODY_METRICS, MetricSpec
-    from fieldkit.analysis.tables import ComparisonTable as ReportTable
-    from fieldkit.control.studies import SETTLE_S
-
-    metrics = [
-        MetricSpec(key, label, unit, statistic="", improvement=False, decimals=2)
-        for key, label, unit, _ in COST_METRICS
-    ]
-    values: dict[str, dict[str, float]] = {
-        ctrl: {key: float(eff[key]) * f for key, _, _, f in COST_METRICS}
-        for ctrl, eff in study.effort.items()
-    }
-    settled = study.settled_improvement_pct()
-    if settled:
-        for k, sig in enumerate(BODY):
-            label = {m.key: m.label for m in BODY_METRICS}[sig]
-            metrics.append(
-                MetricSpec(
-                    f"settled_{sig}",
-                    f"{label} improvement after {SETTLE_S:g} s",
-                    "%",
-                    statistic="RMS",
-                    improvement=False,
-                    decimals=1,
-                )
-            )
-            for ctrl, imp in settled.items():
-                values[ctrl][f"settled_{sig}"] = float(imp[k])
-    num = "3" if study.table == "table3" else "4"
-    notes = [
-        "means over the four corners and the runs; peaks per run, averaged over the runs",
-        (
-            "ideal actuator: the flow is what a rodless-side cylinder would need to follow "
-            "the strut, the voltage is 0"
-        ),
-    ]
-    if settled:
-        notes.append(
-            f"improvement after {SETTLE_S:g} s: the RMS from t = {SETTLE_S:g} s on, past the "
-            "start-up from the road's random initial height under a vehicle at rest (Table "
-            "4 itself is the paper's 50 s RMS)"
-        )
-    return ReportTable.build(
-        name,
-        f"Table {num} - what each controller costs - {study.actuator} actuator",
-        values,
-        metrics=metrics,
-        baseline=None,
-        notes=notes,
-    )
 
 
 def _spectra_of(
@@ -169,7 +82,7 @@ def _figure_runs(road: str, actuator: str, seed: int) -> dict[str, pd.DataFrame]
     }
 
 
-def _table_task(table: str, actuator: str, n_seeds: int) -> StudyTable:
+def _table_task(table: str, actuator: str, n_seeds: int) -> StudyResult:
     from fieldkit.control.studies import comparison_study
 
     return comparison_study(STUDY_CONTROLLERS, table=table, actuator=actuator, n_seeds=n_seeds)
@@ -307,12 +220,12 @@ def run_studies(
         for act in actuators:
             suffix = "" if act == "valve" else f"-{act}"
             t4_study = tables["table4", act].result()
-            out.tables.append(_report_table(t4_study, f"table4{suffix}"))
-            out.tables.append(_cost_table(t4_study, f"table4{suffix}-cost"))
+            out.tables.append(t4_study.to_report_table(f"table4{suffix}"))
+            out.tables.append(t4_study.cost_table(f"table4{suffix}-cost"))
             t3_study = tables["table3", act].result()
-            table3 = _report_table(t3_study, f"table3{suffix}")
+            table3 = t3_study.to_report_table(f"table3{suffix}")
             out.tables.append(table3)
-            out.tables.append(_cost_table(t3_study, f"table3{suffix}-cost"))
+            out.tables.append(t3_study.cost_table(f"table3{suffix}-cost"))
             obstacle = runs["obstacle", act].result()
             class_d = runs["class-d", act].result()
             out.figures += [

@@ -127,11 +127,10 @@ def test_study_table3_prints_and_writes_the_table_and_its_costs(
 
 
 def test_cost_table_is_the_studys_effort_in_display_units() -> None:
-    from fieldkit import paper_studies as ps
     from fieldkit.control import studies
 
     study = studies.comparison_study(["skyhook"], actuator="ideal", n_seeds=1, duration_s=4.0)
-    cost = ps._cost_table(study, "t4-cost").to_pandas()
+    cost = study.cost_table("t4-cost").to_pandas()
     eff = study.effort["skyhook"]
     assert cost.loc["skyhook", "RMS active force per corner [kN] fieldkit"] == pytest.approx(
         eff["rms_force_n"] / 1e3

@@ -27,7 +27,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -181,6 +181,19 @@ def fig8_study(
 
 
 # --- Tables 3 and 4 ----------------------------------------------------------------------
+COST_METRICS: tuple[tuple[str, str, str, float], ...] = (
+    ("rms_force_n", "RMS active force per corner", "kN", 1e-3),
+    ("max_force_n", "Peak active force", "kN", 1e-3),
+    ("rms_flow_lpm", "RMS oil flow per corner", "L/min", 1.0),
+    ("rms_voltage_v", "RMS valve voltage", "V", 1.0),
+    ("mean_hydraulic_power_w", "Mean pump power per corner", "kW", 1e-3),
+    ("mean_actuator_power_w", "Mean actuator power per corner", "kW", 1e-3),
+    ("rms_defl_m", "RMS strut deflection", "mm", 1e3),
+    ("max_defl_m", "Peak strut deflection", "mm", 1e3),
+    ("rms_tyre_dyn_n", "RMS dynamic tyre force", "kN", 1e-3),
+)
+"""Columns of :meth:`StudyResult.cost_table`: key of :data:`EFFORT_COLUMNS`, heading,
+display unit, factor from the SI value."""
 SETTLE_S = 2.0
 """Start of the settled Table 4 window [s]. The Eq. (8) roads start at a random height (up
 to 12 cm on the evaluation seeds) under a vehicle at rest at zero, so the first second
@@ -191,8 +204,13 @@ over 50 s, 0.036 after 2 s; on seed 7 the start-up alone doubles it."""
 
 
 @dataclass(frozen=True, eq=False)
-class ComparisonTable:
-    """Table 3 or 4 for one actuator: one row per controller."""
+class StudyResult:
+    """The raw result of a Table 3 or 4 study under one actuator: per controller and run,
+    the three body metrics, the control effort and (Table 4) the settled RMS.
+
+    :meth:`to_report_table` and :meth:`cost_table` turn it into the report's
+    :class:`fieldkit.analysis.tables.ComparisonTable` (fieldkit's values beside the
+    paper's) and into the table of what each controller costs."""
 
     table: str
     """``"table3"`` or ``"table4"``."""
@@ -271,19 +289,78 @@ class ComparisonTable:
         df.attrs["notes"] = self.notes()
         return df
 
-    def to_report_table(self) -> Any:
-        """The table as :class:`fieldkit.analysis.tables.ComparisonTable` (report form)."""
-        from fieldkit.analysis.tables import ComparisonTable as ReportTable
+    def to_report_table(self, name: str | None = None) -> Any:
+        """The table beside the paper's, as :class:`fieldkit.analysis.tables.ComparisonTable`
+        (file stem ``name``, default ``<table>_<actuator>``)."""
+        from fieldkit.analysis.tables import table3_comparison, table4_comparison
 
-        means = self.means()
-        values = {k: dict(zip(SIGNALS, map(float, v), strict=True)) for k, v in means.items()}
+        name = name or f"{self.table}_{self.actuator}"
+        means = {k: dict(zip(SIGNALS, map(float, v), strict=True)) for k, v in self.means().items()}
+        runs = f"mean over road seeds {list(self.seeds)}" if self.seeds else "obstacle"
+        build = table3_comparison if self.table == "table3" else table4_comparison
+        notes = [
+            f"{self.metric}, {runs}",
+            self.notes()[-1],
+            (
+                "what each controller costs (force, flow, power, stroke, tyre load): table "
+                f"{name}-cost"
+            ),
+        ]
+        table = build(means, actuator=self.actuator, notes=notes)
+        return replace(table, name=name, title=f"{table.title} - {self.actuator} actuator")
+
+    def cost_table(self, name: str | None = None) -> Any:
+        """What each controller costs (:data:`COST_METRICS`: control effort, suspension
+        working space, road holding; means over corners and runs) and, for Table 4, the
+        improvement after the start-up (t >= :data:`SETTLE_S`), as a report table."""
+        from fieldkit.analysis.tables import BODY_METRICS, ComparisonTable, MetricSpec
+
+        name = name or f"{self.table}_{self.actuator}-cost"
+        metrics = [
+            MetricSpec(key, label, unit, statistic="", improvement=False, decimals=2)
+            for key, label, unit, _ in COST_METRICS
+        ]
+        values: dict[str, dict[str, float]] = {
+            ctrl: {key: float(eff[key]) * f for key, _, _, f in COST_METRICS}
+            for ctrl, eff in self.effort.items()
+        }
+        settled = self.settled_improvement_pct()
+        labels = {m.key: m.label for m in BODY_METRICS}
+        if settled:
+            for k, sig in enumerate(SIGNALS):
+                metrics.append(
+                    MetricSpec(
+                        f"settled_{sig}",
+                        f"{labels[sig]} improvement after {SETTLE_S:g} s",
+                        "%",
+                        statistic="RMS",
+                        improvement=False,
+                        decimals=1,
+                    )
+                )
+                for ctrl, imp in settled.items():
+                    values[ctrl][f"settled_{sig}"] = float(imp[k])
+        notes = [
+            "means over the four corners and the runs; peaks per run, averaged over the runs",
+            (
+                "ideal actuator: the flow is what a rodless-side cylinder would need to follow "
+                "the strut, the voltage is 0"
+            ),
+        ]
+        if settled:
+            notes.append(
+                f"improvement after {SETTLE_S:g} s: the RMS from t = {SETTLE_S:g} s on, past "
+                "the start-up from the road's random initial height under a vehicle at rest "
+                "(Table 4 itself is the paper's 50 s RMS)"
+            )
         num = "3" if self.table == "table3" else "4"
-        return ReportTable.build(
-            f"{self.table}_{self.actuator}",
-            f"Table {num} ({self.metric}), {self.actuator} actuator",
+        return ComparisonTable.build(
+            name,
+            f"Table {num} - what each controller costs - {self.actuator} actuator",
             values,
-            paper=self.table,
-            notes=self.notes(),
+            metrics=metrics,
+            baseline=None,
+            notes=notes,
         )
 
     def __str__(self) -> str:
@@ -349,7 +426,7 @@ def comparison_study(
     n_seeds: int = 8,
     plant_preset: str = "paper",
     duration_s: float | None = None,
-) -> ComparisonTable:
+) -> StudyResult:
     """Table 3 or 4 for ``controllers`` under one actuator model.
 
     Parameters
@@ -405,7 +482,7 @@ def comparison_study(
             settled[name] = np.asarray(late)
         effort[name] = pd.concat(eff, axis=1).mean(axis=1)
     seeds = tuple(range(n_seeds)) if table == "table4" else ()
-    return ComparisonTable(table, actuator, values, effort, seeds, settled)
+    return StudyResult(table, actuator, values, effort, seeds, settled)
 
 
 # --- command line ------------------------------------------------------------------------
