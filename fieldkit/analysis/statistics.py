@@ -335,6 +335,65 @@ def permutation_test(
     )
 
 
+def paired_permutation_test(
+    a: ArrayLike,
+    b: ArrayLike,
+    *,
+    n_resamples: int = 9999,
+    seed: int = 0,
+    alternative: Alternative = "two-sided",
+) -> TestResult:
+    """Sign-flip permutation test of the mean paired difference ``mean(a - b)``.
+
+    For paired samples (``a[i]`` and ``b[i]`` measured on the same road, the same run
+    conditions): under the null hypothesis each difference is as likely to have either
+    sign. Exact (all ``2**n`` sign patterns, the observed one included) when ``2**n <=
+    n_resamples``, otherwise ``n_resamples`` seeded random patterns and ``p = (count + 1) /
+    (n_resamples + 1)``; two-sided p = 2 min(p_less, p_greater), capped at 1 (as
+    :func:`scipy.stats.permutation_test` with ``permutation_type="samples"``).
+    """
+    if alternative not in _ALTERNATIVES:
+        raise unknown_name("alternative", str(alternative), list(_ALTERNATIVES))
+    x = _sample(a, "sample a", 1)
+    y = _sample(b, "sample b", 1)
+    if x.size != y.size:
+        raise AnalysisError(
+            f"paired test: the samples differ in length ({x.size} and {y.size}); pair each "
+            "value of a with one of b"
+        )
+    d = x - y
+    n = d.size
+    observed = float(d.mean())
+    exact = 2**n <= n_resamples
+    if exact:
+        signs = 1.0 - 2.0 * ((np.arange(2**n)[:, None] >> np.arange(n)[None, :]) & 1)
+    else:
+        rng = np.random.default_rng(seed)
+        signs = rng.choice(np.array([-1.0, 1.0]), size=(n_resamples, n))
+    null = (signs * d[None, :]).mean(axis=1)
+    tol = 1e-12 * max(abs(observed), float(np.abs(null).max()), 1e-300)
+    n_ge = int(np.count_nonzero(null >= observed - tol))
+    n_le = int(np.count_nonzero(null <= observed + tol))
+    if exact:
+        p_ge, p_le = n_ge / null.size, n_le / null.size
+    else:
+        p_ge, p_le = (n_ge + 1) / (n_resamples + 1), (n_le + 1) / (n_resamples + 1)
+    if alternative == "greater":
+        p = p_ge
+    elif alternative == "less":
+        p = p_le
+    else:
+        p = min(1.0, 2.0 * min(p_ge, p_le))
+    return TestResult(
+        "paired sign-flip permutation test (mean difference)",
+        observed,
+        p,
+        alternative,
+        n_resamples=int(null.size),
+        exact=exact,
+    )
+
+
 def cohens_d(a: ArrayLike, b: ArrayLike) -> float:
     """Cohen's d: ``(mean_a - mean_b) / s_pooled`` with the ddof-1 pooled variance."""
     x = _sample(a, "sample a")

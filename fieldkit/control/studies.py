@@ -245,6 +245,24 @@ class StudyResult:
         """controller -> J of Eq. (12) on the mean metrics (sum of the three)."""
         return {k: float(np.sum(v)) for k, v in self.means().items()}
 
+    def paired_j(self, a: str, b: str) -> dict[str, float]:
+        """``a`` against ``b`` on the same roads: per-road J of Eq. (12), the mean difference
+        ``J_a - J_b``, its 95 % bootstrap CI and the exact paired sign-flip p-value
+        (:func:`fieldkit.analysis.statistics.paired_permutation_test`)."""
+        from fieldkit.analysis.statistics import bootstrap_ci, paired_permutation_test
+
+        ja = self.values[a].sum(axis=1)
+        jb = self.values[b].sum(axis=1)
+        d = ja - jb
+        test = paired_permutation_test(ja, jb)
+        out = {"mean_diff": float(d.mean()), "p_value": float(test.p_value), "n": float(d.size)}
+        if d.size >= 2 and np.ptp(d) > 0.0:
+            ci = bootstrap_ci(d, method="percentile", name=f"J {a} - J {b}")
+            out.update(ci_low=ci.low, ci_high=ci.high)
+        else:
+            out.update(ci_low=float(d.mean()), ci_high=float(d.mean()))
+        return out
+
     def notes(self) -> list[str]:
         """The table's notes: actuator, metric, and the best J any row reaches."""
         j = self.j_cost()
@@ -306,6 +324,13 @@ class StudyResult:
                 f"{name}-cost"
             ),
         ]
+        if "afsa-bp-ts" in self.values and "bp-ts" in self.values and len(self.seeds) >= 2:
+            pj = self.paired_j("afsa-bp-ts", "bp-ts")
+            notes.append(
+                f"AFSA-BP&T-S against BP&T-S on the same {int(pj['n'])} roads: J of Eq. (12) "
+                f"differs by {pj['mean_diff']:+.4f} (95 % bootstrap CI {pj['ci_low']:+.4f} to "
+                f"{pj['ci_high']:+.4f}), paired sign-flip p = {pj['p_value']:.3f}"
+            )
         table = build(means, actuator=self.actuator, notes=notes)
         return replace(table, name=name, title=f"{table.title} - {self.actuator} actuator")
 

@@ -15,6 +15,7 @@ from fieldkit.analysis.statistics import (
     compare_controllers,
     hedges_g,
     improvement_ci,
+    paired_permutation_test,
     permutation_test,
     summarize,
     welch_t_test,
@@ -175,3 +176,27 @@ def test_errors() -> None:
         welch_t_test([1.0, 1.0], [2.0, 2.0])
     with pytest.raises(AnalysisError, match=r"body rms of passive runs: 1 NaN/inf"):
         compare_controllers([1.0, np.nan, 2.0], [1.0, 2.0], metric="body rms")
+
+
+@pytest.mark.parametrize("alternative", ["two-sided", "greater", "less"])
+def test_paired_permutation_test_matches_scipy(alternative: str) -> None:
+    rng = np.random.default_rng(3)
+    a = rng.normal(1.0, 0.3, 8)
+    b = a - rng.normal(0.1, 0.2, 8)
+    ours = paired_permutation_test(a, b, alternative=alternative)  # type: ignore[arg-type]
+    ref = stats.permutation_test(
+        (a, b),
+        lambda x, y, axis: np.mean(x - y, axis=axis),
+        permutation_type="samples",
+        alternative=alternative,
+        n_resamples=np.inf,
+    )
+    assert ours.exact
+    assert ours.n_resamples == 2**8
+    assert ours.statistic == pytest.approx(float(np.mean(a - b)))
+    assert ours.p_value == pytest.approx(ref.pvalue, rel=1e-12)
+
+
+def test_paired_permutation_test_refuses_unpaired_samples() -> None:
+    with pytest.raises(AnalysisError, match="differ in length"):
+        paired_permutation_test([1.0, 2.0], [1.0])

@@ -179,3 +179,16 @@ def test_table4_settled_rms_is_the_rms_after_the_start_up() -> None:
     np.testing.assert_allclose(imp["passive"], 0.0, atol=1e-12)
     ref = tab.settled["passive"][0]
     np.testing.assert_allclose(imp["skyhook"], 100.0 * (1.0 - np.asarray(want) / ref), rtol=1e-12)
+
+
+def test_paired_j_is_the_per_road_difference_of_j() -> None:
+    rng = np.random.default_rng(1)
+    a = rng.uniform(0.5, 1.0, (8, 3))
+    b = a + rng.normal(0.02, 0.01, (8, 3))
+    res = studies.StudyResult("table4", "ideal", {"passive": a + 1, "afsa-bp-ts": a, "bp-ts": b},
+                              {}, tuple(range(8)))  # fmt: skip
+    pj = res.paired_j("afsa-bp-ts", "bp-ts")
+    d = a.sum(axis=1) - b.sum(axis=1)
+    assert pj["mean_diff"] == pytest.approx(float(d.mean()))
+    assert pj["ci_low"] < pj["mean_diff"] < pj["ci_high"]
+    assert pj["p_value"] == pytest.approx(2.0 / 2**8)  # every road favours a: p = 2 / 2^8
