@@ -356,7 +356,8 @@ def test_03_paper_tables(sample: tuple[Path, RunStore], monkeypatch: pytest.Monk
     )
     check_clean(nb, min_figures=0)
     last = stdout(nb, -1)
-    assert "mean of road seeds [0, 1]" in last  # the seed parameter reached the study
+    assert "mean over road seeds [0, 1]" in last  # the seed parameter reached the study
+    assert "RMS over 10 s" in last  # ... and the run length
     for key, prefix in (("table3", "Table 3 - "), ("table4", "Table 4 - ")):
         rows = parse_table(last, prefix)
         paper = PAPER_VALUES[key]

@@ -224,6 +224,8 @@ class StudyResult:
     """Road seeds of the runs (empty for the deterministic obstacle)."""
     settled: dict[str, np.ndarray] = field(default_factory=dict)
     """Table 4 only: controller -> (n_runs, 3) RMS from :data:`SETTLE_S` to the end."""
+    duration_s: float = 50.0
+    """Table 4's run length [s] (the paper's 50 s unless a shorter one was asked for)."""
 
     def settled_improvement_pct(self) -> dict[str, np.ndarray]:
         """controller -> improvement of the settled RMS against passive [%] (3,)."""
@@ -235,7 +237,7 @@ class StudyResult:
     @property
     def metric(self) -> str:
         """What the values are."""
-        return "ptp over 0-10 s" if self.table == "table3" else "RMS over 50 s"
+        return "ptp over 0-10 s" if self.table == "table3" else f"RMS over {self.duration_s:g} s"
 
     def means(self) -> dict[str, np.ndarray]:
         """controller -> mean metric over the runs (3,)."""
@@ -307,9 +309,12 @@ class StudyResult:
         df.attrs["notes"] = self.notes()
         return df
 
-    def to_report_table(self, name: str | None = None) -> Any:
+    def to_report_table(
+        self, name: str | None = None, *, row_labels: Mapping[str, str] | None = None
+    ) -> Any:
         """The table beside the paper's, as :class:`fieldkit.analysis.tables.ComparisonTable`
-        (file stem ``name``, default ``<table>_<actuator>``)."""
+        (file stem ``name``, default ``<table>_<actuator>``; ``row_labels``: display names
+        of the controllers)."""
         from fieldkit.analysis.tables import table3_comparison, table4_comparison
 
         name = name or f"{self.table}_{self.actuator}"
@@ -331,10 +336,12 @@ class StudyResult:
                 f"differs by {pj['mean_diff']:+.4f} (95 % bootstrap CI {pj['ci_low']:+.4f} to "
                 f"{pj['ci_high']:+.4f}), paired sign-flip p = {pj['p_value']:.3f}"
             )
-        table = build(means, actuator=self.actuator, notes=notes)
+        table = build(means, actuator=self.actuator, notes=notes, row_labels=row_labels)
         return replace(table, name=name, title=f"{table.title} - {self.actuator} actuator")
 
-    def cost_table(self, name: str | None = None) -> Any:
+    def cost_table(
+        self, name: str | None = None, *, row_labels: Mapping[str, str] | None = None
+    ) -> Any:
         """What each controller costs (:data:`COST_METRICS`: control effort, suspension
         working space, road holding; means over corners and runs) and, for Table 4, the
         improvement after the start-up (t >= :data:`SETTLE_S`), as a report table."""
@@ -386,6 +393,7 @@ class StudyResult:
             metrics=metrics,
             baseline=None,
             notes=notes,
+            row_labels=row_labels,
         )
 
     def __str__(self) -> str:
@@ -507,7 +515,8 @@ def comparison_study(
             settled[name] = np.asarray(late)
         effort[name] = pd.concat(eff, axis=1).mean(axis=1)
     seeds = tuple(range(n_seeds)) if table == "table4" else ()
-    return StudyResult(table, actuator, values, effort, seeds, settled)
+    dur = 50.0 if duration_s is None else float(duration_s)
+    return StudyResult(table, actuator, values, effort, seeds, settled, dur)
 
 
 # --- command line ------------------------------------------------------------------------
