@@ -27,6 +27,10 @@ can be read against them (``fieldkit study limits --actuator ideal``).
    for the fixed universe, the classic variable universe and the two FNN-driven ones. The
    spread between them bounds what a better-trained FNN (AFSA-BP against BP) can change in
    closed loop.
+4. **Under the valve, which limit binds.** :func:`valve_sensitivity` runs the shipped valve
+   controllers, gains unchanged, on a valve with twice the rated flow and with a fifth of
+   the lags. The spool is fully open only 0.2 % of the time, yet the rated flow binds: it
+   is the flow at every opening, not only at the stop.
 
 Everything here runs on the training roads (seeds of
 :data:`fieldkit.control.training.tuning.TRAINING_SEEDS`), never on the evaluation seeds of
@@ -365,6 +369,50 @@ def universe_leverage(
     return pd.DataFrame(rows)
 
 
+def valve_sensitivity(
+    controllers: Sequence[str] = ("afsa-bp-ts", "lqr"),
+    *,
+    flow_factors: Sequence[float] = (1.0, 2.0),
+    lag_factors: Sequence[float] = (1.0, 0.2),
+    seeds: Sequence[int] = (1000, 1001),
+    duration_s: float = 20.0,
+) -> pd.DataFrame:
+    """Improvement [%] of the shipped valve controllers, gains unchanged, on a valve with
+    its rated flow (``ActuatorParams.max_flow_m3ps``, the flow at full opening) and its
+    lags (spool and driver time constants) scaled: which of the valve's limits binds."""
+    import dataclasses
+
+    from fieldkit.control.registry import get_controller
+
+    plant, roads = _plant_and_roads(seeds, duration_s)
+    passive = _evaluate(plant, roads, None, "valve")
+    act0 = plant.actuator
+    rows = []
+    for ff in flow_factors:
+        for lf in lag_factors:
+            act = dataclasses.replace(
+                act0,
+                max_flow_m3ps=act0.max_flow_m3ps * ff,
+                spool_time_constant_s=act0.spool_time_constant_s * lf,
+                driver_time_constant_s=act0.driver_time_constant_s * lf,
+            )
+            varied = plant.with_(actuator=act)
+            for name in controllers:
+                ctrl = get_controller(name, actuator="valve", plant=plant)
+                imp = 100.0 * (1.0 - _evaluate(varied, roads, ctrl, "valve") / passive)
+                rows.append(
+                    {
+                        "flow_factor": ff,
+                        "lag_factor": lf,
+                        "controller": name,
+                        "body_pct": imp[0],
+                        "pitch_pct": imp[1],
+                        "roll_pct": imp[2],
+                    }
+                )
+    return pd.DataFrame(rows)
+
+
 def limits_report(actuator: str = "ideal") -> str:
     """The three studies as text (``fieldkit study limits``)."""
     lines = [f"What bounds the fuzzy controller ({actuator} actuator, training roads only)", ""]
@@ -392,4 +440,14 @@ def limits_report(actuator: str = "ideal") -> str:
         f"   spread of J over the four fuzzy controllers: "
         f"{100.0 * (fuzzy.max() - fuzzy.min()) / fuzzy.min():.2f} %"
     )
+    if actuator == "valve":
+        lines += [
+            "",
+            (
+                "4. Which valve limit binds: the shipped gains on a valve with its rated flow "
+                "and its lags scaled"
+            ),
+        ]
+        sens = valve_sensitivity()
+        lines.append(sens.to_string(index=False, float_format=lambda v: f"{v:.1f}"))
     return "\n".join(lines)

@@ -57,6 +57,7 @@ EFFORT_COLUMNS: tuple[str, ...] = (
     "rms_defl_m",
     "max_defl_m",
     "rms_tyre_dyn_n",
+    "valve_saturated_pct",
 )
 """Control effort per corner, averaged over corners and runs: RMS and peak active force
 [N], RMS oil flow [L/min] (for the ideal actuator the flow ``A1 * v`` a cylinder would need
@@ -67,7 +68,11 @@ suspension working space (RMS strut deflection [m], mean over corners, and the l
 deflection over the four corners [m]; every column, like the peak force, averaged over the
 runs) and the road holding (RMS dynamic tyre
 force [N]). Isolating the body costs stroke and tyre-load variation; a table of
-accelerations alone would hide it."""
+accelerations alone would hide it. Last, the share of time the valve is fully open
+(``|opening| >= 0.99``, [%], 0 for the ideal actuator): whether the valve's flow limit
+binds at its stop. Measured (Table 4, 8 seeds): 0.2 % for the FNN controllers, 0.0 % for
+the peers. The rated flow binds all the same, as the flow of every opening, and so does the
+lag (``fieldkit study limits --actuator valve``)."""
 
 
 def _paper(key: str) -> Any:
@@ -191,6 +196,7 @@ COST_METRICS: tuple[tuple[str, str, str, float], ...] = (
     ("rms_defl_m", "RMS strut deflection", "mm", 1e3),
     ("max_defl_m", "Peak strut deflection", "mm", 1e3),
     ("rms_tyre_dyn_n", "RMS dynamic tyre force", "kN", 1e-3),
+    ("valve_saturated_pct", "Time with the valve fully open", "%", 1.0),
 )
 """Columns of :meth:`StudyResult.cost_table`: key of :data:`EFFORT_COLUMNS`, heading,
 display unit, factor from the SI value."""
@@ -447,6 +453,7 @@ def _effort(result: Any) -> pd.Series:
             "rms_defl_m": float(np.sqrt(np.mean(result.deflection_m**2, axis=0)).mean()),
             "max_defl_m": float(np.max(np.abs(result.deflection_m))),
             "rms_tyre_dyn_n": float(np.sqrt(np.mean(result.tyre_force_dyn_n**2, axis=0)).mean()),
+            "valve_saturated_pct": float(100.0 * np.mean(np.abs(result.valve_opening) >= 0.99)),
         }
     )
 

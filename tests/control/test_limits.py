@@ -91,3 +91,24 @@ def test_channel_scan_is_sorted_and_complete() -> None:
     tab = limits.channel_scan("ideal", "roll", k_ratios=(0.3,), skyhook=(1e5, 1e6), duration_s=5.0)
     assert len(tab) == 2
     assert tab["roll_pct"].is_monotonic_decreasing
+
+
+def test_valve_sensitivity_more_flow_helps_and_the_baseline_is_the_shipped_valve() -> None:
+    tab = limits.valve_sensitivity(
+        ("lqr",), flow_factors=(1.0, 2.0), lag_factors=(1.0,), seeds=(1000,), duration_s=5.0
+    )
+    base = tab[tab["flow_factor"] == 1.0].iloc[0]
+    more = tab[tab["flow_factor"] == 2.0].iloc[0]
+    # the unchanged valve is the shipped one: its row equals a direct run on the plain plant
+    from fieldkit.control.registry import get_controller
+    from fieldkit.plant.engine import simulate
+    from fieldkit.plant.params import get_preset
+    from fieldkit.plant.road import make_wheel_inputs
+
+    plant = get_preset("paper")
+    road = make_wheel_inputs("class-d", 20.0 / 3.6, 5.0, seed=1000, convention="paper")
+    p0 = simulate(plant, road, None, actuator="valve").rms("body_acc")
+    lqr = get_controller("lqr", actuator="valve", plant=plant)
+    r = simulate(plant, road, lqr, actuator="valve")
+    assert base["body_pct"] == pytest.approx(100.0 * (1.0 - r.rms("body_acc") / p0), rel=1e-12)
+    assert more["body_pct"] > base["body_pct"]  # the rated flow binds
