@@ -10,6 +10,7 @@ styles; PSD figures state their Welch parameters in the figure. Save with
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -185,15 +186,20 @@ def psd_comparison(
             ax.set_xlim(0.0, f_max_hz)
             ax.set_ylim(bottom=0.0)
             ax.set_xlabel(axis_label("Frequency", "Hz"))
-            ax.set_ylabel(axis_label(f"PSD of {names.get(channel, channel).lower()}", unit))
-            ax.legend(loc="upper right")
+            # the quantity as the panel's title, the axis label short: long PSD labels ran
+            # into the neighbouring panel
+            ax.set_title(names.get(channel, channel), fontsize="small")
+            ax.set_ylabel(axis_label("PSD", unit))
+            ax.legend(loc="upper right", fontsize="x-small")
             _panel_letter(ax, i)
         for ax in flat[n:]:
             ax.set_visible(False)
-        fig.text(0.5, 0.0, "\n".join(descriptions), ha="center", va="bottom", fontsize=6.5)
+        lines = [ln for d in descriptions for ln in textwrap.wrap(d, 120)]
+        fig.text(0.5, 0.0, "\n".join(lines), ha="center", va="bottom", fontsize=6.0)
         engine = fig.get_layout_engine()
         if isinstance(engine, ConstrainedLayoutEngine):  # leave room for the Welch text
-            engine.set(rect=(0, 0.04 * len(descriptions), 1, 1 - 0.04 * len(descriptions)))
+            h = 0.11 * len(lines) / fig.get_figheight()
+            engine.set(rect=(0, h, 1, 1 - h))
     return fig
 
 
@@ -246,7 +252,10 @@ def attenuation_bars(
                 label=st.label,
             )
             handles.append(bars)
-            ax.bar_label(bars, labels=[f"{v:.1f}" for v in vals], fontsize=6.5, padding=1)
+            # vertical value labels: side by side they overlapped when two bars were close
+            ax.bar_label(
+                bars, labels=[f"{v:.1f}" for v in vals], fontsize=6.0, padding=2, rotation=90
+            )
             if reference_pct is not None and ctrl in reference_pct.columns:
                 ref = reference_pct.reindex(metrics)[ctrl].to_numpy(dtype=float)
                 (ref_handle,) = ax.plot(
@@ -265,7 +274,11 @@ def attenuation_bars(
         ax.grid(axis="x", visible=False)
         if ref_handle is not None:
             handles.append(ref_handle)
-        ax.legend(handles=handles, loc="best")  # controllers first, then the reference
+        ax.margins(y=0.15)  # room for the vertical labels
+        # above the axes, one row: inside, the legend covered bars
+        fig.legend(
+            handles=handles, loc="outside upper center", ncols=len(handles), fontsize="x-small"
+        )
     return fig
 
 
@@ -304,7 +317,15 @@ def training_curves(
             med = np.median(y, axis=0)
             colour = palette[i % len(palette)]
             n = y.shape[0]
-            ax.plot(it, med, color=colour, label=f"{method} (final {med[-1]:.1f} %, {n} seeds)")
+            # earlier curves drawn wider: AFSA-BP's first phase is AFSA itself (same seed), and
+            # a curve of equal width would hide the one under it
+            ax.plot(
+                it,
+                med,
+                color=colour,
+                linewidth=max(2.4 - 0.45 * i, 0.9),
+                label=f"{method} (final {med[-1]:.1f} %, {n} seeds)",
+            )
             if n > 1:
                 lo, hi = np.percentile(y, band_pct, axis=0)
                 ax.fill_between(it, lo, hi, color=colour, alpha=0.2, linewidth=0)
@@ -312,7 +333,10 @@ def training_curves(
                 ax.axhline(reference_final_pct[method], color=colour, linestyle=":", linewidth=0.8)
         ax.set_xlabel(axis_label("Iteration", ""))
         ax.set_ylabel(axis_label(ylabel, "%"))
-        ax.set_ylim(bottom=0.0)
+        # log axes: the global phases (AFSA, PSO: ~100 iterations) and the final rates of a
+        # few per cent are both visible beside 1500 BP epochs
+        ax.set_xscale("log")
+        ax.set_yscale("log")
         band = f"band: {band_pct[0]:g}-{band_pct[1]:g} percentile over seeds"
         ref = "; dotted: paper's final values" if reference_final_pct else ""
         ax.set_title(band + ref, fontsize="small")

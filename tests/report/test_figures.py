@@ -108,7 +108,8 @@ def test_psd_comparison_states_welch_parameters(runs: dict[str, pd.DataFrame]) -
     assert len(visible) == 3
     ax = visible[0]
     assert ax.get_xlabel() == "Frequency [Hz]"
-    assert ax.get_ylabel() == "PSD of sprung mass acceleration [(m/s²)²/Hz]"
+    assert ax.get_ylabel() == "PSD [(m/s²)²/Hz]"
+    assert ax.get_title() == "Sprung mass acceleration"
     assert len(ax.get_lines()) == 3
     legend = _legend_texts(ax)
     assert legend[0] == "Passive (peak 2.00 Hz)"
@@ -134,7 +135,7 @@ def test_attenuation_bars_are_fig11() -> None:
     assert len(ax.patches) == 6
     heights = sorted(round(p.get_height(), 6) for p in ax.patches)
     assert heights == sorted(ours.to_numpy().ravel().round(6).tolist())
-    assert _legend_texts(ax) == ["BP&T-S", "AFSA-BP&T-S", "paper"]
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["BP&T-S", "AFSA-BP&T-S", "paper"]
     assert [t.get_text() for t in ax.get_xticklabels()] == ["Sprung mass", "Pitch", "Roll"]
     labels = {t.get_text() for t in ax.texts}
     assert {"22.0", "9.5", "50.0"} <= labels
