@@ -459,10 +459,11 @@ def _add_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     f8.set_defaults(handler=_cmd_study)
     lim = ssub.add_parser(
         "limits",
-        help="what bounds the fuzzy controller: sampled inertial loop, damper, universe",
+        help="what bounds the controllers: sampled inertial loop, universe, valve limits",
         description="The stability bound of the sampled inertial term (closed form, linearised "
-        "plant, nonlinear plant), a roll-channel gain scan and the spread of J over the "
-        "fixed, classic and FNN universes; training roads only (fieldkit.control.limits).",
+        "plant, nonlinear plant), a roll-channel gain scan, the spread of J over the "
+        "fixed, classic and FNN universes and, with --actuator valve, the shipped gains on a "
+        "valve with more flow or less lag; training roads only (fieldkit.control.limits).",
     )
     lim.add_argument("--actuator", choices=("valve", "ideal"), default="ideal")
     lim.set_defaults(handler=_cmd_study)
