@@ -7,10 +7,10 @@ Parameter layout (offsets ``P_*``): universe mode (0 fixed, 1 classic, 2 FNN), a
 (0 corner, 1 body), ``E``, ``C``, classic ``tau1, eps1, tau2, eps2``, damper compensation
 ``gamma``, observer state length, channel count, the own force limit [N], per channel
 (acc scale, vel scale, force scale), per corner ``c_eq`` [N s/m], the 4 x 3 force split,
-49 x 3 consequents, 126 FNN
-parameters, then the packed observer. The observer's slice of the state is ``s[0:n_obs]``,
-then one tick counter ``s[n_obs]``, then the FNN's scratch (:data:`~fieldkit.control.fnn.
-FNN_WORK` floats, no meaning between ticks): the step allocates nothing.
+49 x 3 consequents, 126 FNN parameters, then the packed observer. The observer's slice of
+the state is ``s[0:n_obs]``, then one tick counter ``s[n_obs]``, then the FNN's scratch
+(:data:`~fieldkit.control.fnn.FNN_WORK` floats, no meaning between ticks): the step
+allocates nothing.
 """
 
 from __future__ import annotations
