@@ -180,7 +180,7 @@ def active_force_estimate(
         total -= plant.sprayer.static_strut_load_n[i]
         x_l = -channel_array(run, f"defl_{c}", gaps=gaps)  # Eq. (1): xL = -defl
         v_l = -channel_array(run, f"defl_vel_{c}", gaps=gaps)
-        out[:, i] = total - strut_force(plant.hps, x_l, v_l)
+        out[:, i] = total - strut_force(plant.hps, x_l, v_l, end_stops=True)
     return out
 
 

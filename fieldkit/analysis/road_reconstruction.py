@@ -369,7 +369,7 @@ def reconstruct_road(
         vel = _need(run, [f"defl_vel_{c}" for c in CORNERS], "force='strut' (Eq. 1)")
         force = np.column_stack(
             [
-                strut_force(plant.hps, -dfl[f"defl_{c}"], -vel[f"defl_vel_{c}"])  # Eq. (1)
+                strut_force(plant.hps, -dfl[f"defl_{c}"], -vel[f"defl_vel_{c}"], end_stops=True)
                 for c in CORNERS
             ]
         )

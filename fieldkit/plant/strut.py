@@ -129,15 +129,20 @@ def gas_pressure(x_l: float, sp: Packed) -> float:
 
 
 # --- Python-level wrappers ---------------------------------------------------------------
-def strut_force(hps: HpsParams, x_l_m: np.ndarray, v_l_mps: np.ndarray) -> np.ndarray:
+def strut_force(
+    hps: HpsParams, x_l_m: np.ndarray, v_l_mps: np.ndarray, *, end_stops: bool = False
+) -> np.ndarray:
     """Dynamic strut force [N] of Eq. (1) for arrays of compression [m] and compression
-    velocity [m/s] (broadcast against each other)."""
+    velocity [m/s] (broadcast against each other); with ``end_stops`` the force of the
+    cylinder's end stops is added (the passive strut as the engine integrates it)."""
     sp = pack_strut(hps)
     x, v = np.broadcast_arrays(np.asarray(x_l_m, float), np.asarray(v_l_mps, float))
     out = np.empty(x.shape)
     flat_x, flat_v, flat_o = x.ravel(), v.ravel(), out.reshape(-1)
     for i in range(flat_x.size):
         flat_o[i] = strut_force_dynamic(flat_x[i], flat_v[i], sp)
+        if end_stops:
+            flat_o[i] += end_stop_force(flat_x[i], sp)
     return out
 
 

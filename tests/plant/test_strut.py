@@ -83,3 +83,12 @@ def test_end_stops_closed_form_and_potential() -> None:
     for x in (t + 0.02, -t - 0.03):
         ref, _ = quad(lambda s: end_stop_force(s, sp), 0.0, x, points=[t, -t])
         assert end_stop_potential(x, sp) == pytest.approx(ref, rel=1e-9)
+
+
+def test_strut_force_with_end_stops_adds_the_stop_force(hps: HpsParams) -> None:
+    x = np.array([0.0, hps.travel_m + 0.01, -hps.travel_m - 0.02])
+    v = np.array([0.1, -0.2, 0.3])
+    eq1 = strut_force(hps, x, v)
+    total = strut_force(hps, x, v, end_stops=True)
+    k = hps.end_stop_stiffness_npm
+    np.testing.assert_allclose(total - eq1, [0.0, k * 0.01, -k * 0.02], rtol=1e-9, atol=1e-9)
