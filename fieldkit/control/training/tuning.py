@@ -48,9 +48,10 @@ OBSERVER_SENSORS: tuple[str, ...] = ("corner_acc", "gyro")
 """Sensors of the fuzzy controllers' observer: the strut-top accelerometers and the gyros.
 
 Measured as above (1 kHz, same gains): J 0.694 without the displacement sensors against
-4.12 with them. With the displacement channels the Kalman velocity estimates track the
-linear model's strut, not the real one, and a high skyhook gain on them drives the body
-(the heave improvement turns to -54 %). Fig. 5's observer study keeps its own sensor set
+4.12 with them: with the displacement channels a high skyhook gain on the Kalman velocity
+estimates drives the body (the heave improvement turns to -54 %). The likely cause, not
+shown: the deflection channel ties the estimates to the linear model's strut, whose
+damper differs from the real quadratic one. Fig. 5's observer study keeps its own sensor set
 (:mod:`fieldkit.control.tracking`)."""
 RULES = RuleBase(k_acc=1.0, k_vel=1.0, s_acc=0.5, s_vel=0.5)
 """Rule base of the shipped controllers: unit local gains (the channel scales carry the
