@@ -278,6 +278,34 @@ def welch_t_test(
     return TestResult("Welch t-test", t, min(p, 1.0), alternative, df=df)
 
 
+def _permutation_result(
+    test: str,
+    observed: float,
+    null: np.ndarray,
+    exact: bool,
+    n_resamples: int,
+    alternative: str,
+) -> TestResult:
+    """p-value of ``observed`` against the permutation ``null`` distribution (shared by the
+    two permutation tests): exact counts when every relabelling was evaluated, else
+    ``(count + 1) / (n_resamples + 1)``; ties within a relative 1e-12 count as "at least as
+    extreme"; two-sided p = 2 min(p_less, p_greater), capped at 1."""
+    tol = 1e-12 * max(abs(observed), float(np.abs(null).max()), 1e-300)
+    n_ge = int(np.count_nonzero(null >= observed - tol))
+    n_le = int(np.count_nonzero(null <= observed + tol))
+    if exact:
+        p_ge, p_le = n_ge / null.size, n_le / null.size
+    else:
+        p_ge, p_le = (n_ge + 1) / (n_resamples + 1), (n_le + 1) / (n_resamples + 1)
+    if alternative == "greater":
+        p = p_ge
+    elif alternative == "less":
+        p = p_le
+    else:
+        p = min(1.0, 2.0 * min(p_ge, p_le))
+    return TestResult(test, observed, p, alternative, n_resamples=int(null.size), exact=exact)
+
+
 def permutation_test(
     a: ArrayLike,
     b: ArrayLike,
@@ -312,26 +340,8 @@ def permutation_test(
         perms = rng.permuted(np.tile(np.arange(n), (n_resamples, 1)), axis=1)
         sum_a = pooled[perms[:, :na]].sum(axis=1)
     null = sum_a / na - (total - sum_a) / (n - na)
-    tol = 1e-12 * max(abs(observed), np.abs(null).max(), 1e-300)
-    n_ge = int(np.count_nonzero(null >= observed - tol))
-    n_le = int(np.count_nonzero(null <= observed + tol))
-    if exact:
-        p_ge, p_le = n_ge / null.size, n_le / null.size
-    else:
-        p_ge, p_le = (n_ge + 1) / (n_resamples + 1), (n_le + 1) / (n_resamples + 1)
-    if alternative == "greater":
-        p = p_ge
-    elif alternative == "less":
-        p = p_le
-    else:
-        p = min(1.0, 2.0 * min(p_ge, p_le))
-    return TestResult(
-        "permutation test (difference of means)",
-        observed,
-        p,
-        alternative,
-        n_resamples=int(null.size),
-        exact=exact,
+    return _permutation_result(
+        "permutation test (difference of means)", observed, null, exact, n_resamples, alternative
     )
 
 
@@ -371,26 +381,13 @@ def paired_permutation_test(
         rng = np.random.default_rng(seed)
         signs = rng.choice(np.array([-1.0, 1.0]), size=(n_resamples, n))
     null = (signs * d[None, :]).mean(axis=1)
-    tol = 1e-12 * max(abs(observed), float(np.abs(null).max()), 1e-300)
-    n_ge = int(np.count_nonzero(null >= observed - tol))
-    n_le = int(np.count_nonzero(null <= observed + tol))
-    if exact:
-        p_ge, p_le = n_ge / null.size, n_le / null.size
-    else:
-        p_ge, p_le = (n_ge + 1) / (n_resamples + 1), (n_le + 1) / (n_resamples + 1)
-    if alternative == "greater":
-        p = p_ge
-    elif alternative == "less":
-        p = p_le
-    else:
-        p = min(1.0, 2.0 * min(p_ge, p_le))
-    return TestResult(
+    return _permutation_result(
         "paired sign-flip permutation test (mean difference)",
         observed,
-        p,
+        null,
+        exact,
+        n_resamples,
         alternative,
-        n_resamples=int(null.size),
-        exact=exact,
     )
 
 
