@@ -47,11 +47,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from fieldkit.control.training.tuning import BODY_SIGNALS, body_rms_rows
 from fieldkit.errors import ParameterError
 
 CHANNELS: tuple[str, ...] = ("heave", "pitch", "roll")
 """Body channels of the fuzzy controller, in kernel order."""
-_SIGNALS = ("body_acc", "pitch_acc", "roll_acc")
 
 
 @dataclass(frozen=True)
@@ -276,23 +276,15 @@ def acc_feedback_probe(
     g = g - g.mean()
     denom = float(np.dot(g, g))
     ac = float(np.dot(g[:-1], g[1:]) / denom) if denom > 0.0 else 1.0
-    sig = _SIGNALS[idx]
+    sig = BODY_SIGNALS[idx]
     return ProbeResult(channel, float(k_ratio), ac, ac > 0.0, r.rms(sig) / p0.rms(sig))
 
 
 def _evaluate(plant: Any, roads: Sequence[Any], controller: Any, actuator: str) -> np.ndarray:
     """Mean (RMS body, pitch, roll acceleration) over ``roads``; inf when a run fails."""
-    from fieldkit.errors import FieldkitError
-    from fieldkit.plant.engine import simulate
 
-    rows = []
-    for road in roads:
-        try:
-            r = simulate(plant, road, controller, actuator=actuator)
-        except FieldkitError:
-            return np.full(3, np.inf)
-        rows.append([r.rms(s) for s in _SIGNALS])
-    return np.asarray(np.asarray(rows).mean(axis=0))
+    rows = body_rms_rows(plant, roads, controller, actuator)
+    return np.full(3, np.inf) if rows is None else np.asarray(rows.mean(axis=0))
 
 
 def channel_scan(

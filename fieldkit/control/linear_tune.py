@@ -86,14 +86,25 @@ COORDINATE_POINTS = 8
 """Points per coordinate of the search's sweep stage."""
 
 
-def log_simplex(z: np.ndarray, step: float, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def first_simplex(
+    z: np.ndarray,
+    step: float | np.ndarray,
+    lo: np.ndarray | None = None,
+    hi: np.ndarray | None = None,
+) -> np.ndarray:
     """First simplex of Nelder-Mead around ``z``: ``z`` and one vertex per coordinate moved
-    by ``step`` (towards the inside of ``[lo, hi]`` where ``z + step`` would leave it)."""
+    by ``step`` (a scalar or one per coordinate), towards the inside of ``[lo, hi]`` where
+    ``z + step`` would leave it (no bounds: always ``z + step``). Used by this search and by
+    the fuzzy tuning (:mod:`fieldkit.control.training.tuning`)."""
     z = np.asarray(z, dtype=float)
+    steps = np.broadcast_to(np.asarray(step, dtype=float), z.shape)
+    lo_ = np.full(z.shape, -np.inf) if lo is None else np.asarray(lo, dtype=float)
+    hi_ = np.full(z.shape, np.inf) if hi is None else np.asarray(hi, dtype=float)
     out = np.tile(z, (z.size + 1, 1))
     for k in range(z.size):
-        out[k + 1, k] = z[k] + step if z[k] + step <= hi[k] else z[k] - step
-    return np.asarray(np.clip(out, lo, hi))
+        up = z[k] + steps[k]
+        out[k + 1, k] = up if up <= hi_[k] else z[k] - steps[k]
+    return np.asarray(np.clip(out, lo_, hi_))
 
 
 def _search(
@@ -166,7 +177,7 @@ def _search(
             "maxfev": max(1, max_evals - n_explore - COORDINATE_POINTS * len(names)),
             "xatol": 0.02,
             "fatol": 1e-4,
-            "initial_simplex": log_simplex(z_best, SIMPLEX_STEP_DECADES, lo, hi),
+            "initial_simplex": first_simplex(z_best, SIMPLEX_STEP_DECADES, lo, hi),
         },
     )
     best_params, best_j = min(history, key=lambda h: h[1])

@@ -21,6 +21,7 @@ actuator gets its own tuning.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -30,6 +31,7 @@ import scipy.optimize
 from fieldkit.control.fuzzy import ClassicAlpha, RuleBase
 from fieldkit.control.fuzzy_controller import ChannelScales, FuzzyController
 from fieldkit.control.fuzzy_kernel import D_X1, D_X2
+from fieldkit.control.linear_tune import first_simplex, force_limit
 from fieldkit.control.training.target import TrainingData
 from fieldkit.errors import FieldkitError, TrainingError
 
@@ -172,6 +174,28 @@ def start_vector(actuator: str) -> np.ndarray:
     return np.concatenate([z, [gamma]])
 
 
+BODY_SIGNALS: tuple[str, str, str] = ("body_acc", "pitch_acc", "roll_acc")
+"""The three RMS terms of J (Eq. 12), in the order they are summed."""
+
+
+def body_rms_rows(
+    plant: Any, roads: Sequence[Any], controller: Any, actuator: str
+) -> np.ndarray | None:
+    """(n_roads, 3) RMS of body, pitch and roll acceleration of ``controller`` on each road,
+    or None when any run fails (unstable or diverged). The one road loop of the fuzzy
+    tuning and of :mod:`fieldkit.control.limits`."""
+    from fieldkit.plant.engine import simulate
+
+    rows = np.empty((len(roads), 3))
+    for k, road in enumerate(roads):
+        try:
+            r = simulate(plant, road, controller, actuator=actuator)
+        except FieldkitError:
+            return None
+        rows[k] = [r.rms(s) for s in BODY_SIGNALS]
+    return rows
+
+
 class _Evaluator:
     """J of Eq. (12) for a controller, averaged over the setup's roads (cached inputs)."""
 
@@ -190,16 +214,13 @@ class _Evaluator:
         self.n_eval = 0
 
     def j(self, controller: FuzzyController) -> float:
-        from fieldkit.plant.engine import simulate
-
         self.n_eval += 1
+        rows = body_rms_rows(self.plant, self.inputs, controller, self.setup.actuator)
+        if rows is None:
+            return 1e3  # unstable or diverged: worse than any working controller
         total = 0.0
-        for inp in self.inputs:
-            try:
-                r = simulate(self.plant, inp, controller, actuator=self.setup.actuator)
-            except FieldkitError:
-                return 1e3  # unstable or diverged: worse than any working controller
-            total += r.rms("body_acc") + r.rms("pitch_acc") + r.rms("roll_acc")  # Eq. (12)
+        for b, p, r in rows:
+            total += b + p + r  # Eq. (12), summed road by road as before
         return total / len(self.inputs)
 
 
@@ -244,13 +265,6 @@ ALPHA_SIMPLEX_STEP = np.array([0.2, 0.1, 0.2, 0.1])
 """Edge of the first simplex of :func:`tune_alpha` in ``(tau1, eps1, tau2, eps2)``."""
 
 
-def _simplex(z: np.ndarray, step: np.ndarray) -> np.ndarray:
-    """``z`` and one vertex per coordinate moved by its ``step``."""
-    out = np.tile(np.asarray(z, dtype=float), (z.size + 1, 1))
-    out[1:] += np.diag(step)
-    return out
-
-
 def tune_fuzzy(
     setup: TuningSetup, *, max_evals: int = 400, prescan: bool = True
 ) -> tuple[FuzzyController, float]:
@@ -264,8 +278,6 @@ def tune_fuzzy(
     settled with a nearly idle roll channel; the prescan found 5.7 % lower J under the valve
     (``fieldkit study limits --actuator valve``, before this change).
     """
-    from fieldkit.control.linear_tune import force_limit
-
     ev = _Evaluator(setup)
     obs = observer_for(ev.plant, setup.convention, setup.rate_hz)
     f_max = force_limit(ev.plant, setup.actuator)  # the peers' start-up guard
@@ -297,7 +309,7 @@ def tune_fuzzy(
             "maxfev": max_evals,
             "xatol": 1e-3,
             "fatol": 1e-4,
-            "initial_simplex": _simplex(z0, SIMPLEX_STEP),
+            "initial_simplex": first_simplex(z0, SIMPLEX_STEP),
         },
     )
     return build(res.x), float(res.fun)
@@ -325,7 +337,7 @@ def tune_alpha(
         cost,
         v0,
         method="Nelder-Mead",
-        options={"maxfev": max_evals, "initial_simplex": _simplex(v0, ALPHA_SIMPLEX_STEP)},
+        options={"maxfev": max_evals, "initial_simplex": first_simplex(v0, ALPHA_SIMPLEX_STEP)},
     )
     return alpha_of(res.x), float(res.fun)
 
