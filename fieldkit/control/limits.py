@@ -39,6 +39,7 @@ Table 4.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -227,6 +228,16 @@ class ProbeResult:
     acc_rms_ratio: float
 
 
+@functools.lru_cache(maxsize=4)
+def _probe_observer(rate_hz: float) -> np.ndarray:
+    """The fuzzy controllers' packed observer at ``rate_hz`` (one DARE per rate, not one per
+    probe of a bisection)."""
+    from fieldkit.control.training.tuning import observer_for
+    from fieldkit.plant.params import get_preset
+
+    return observer_for(get_preset("paper"), "paper", rate_hz)
+
+
 def acc_feedback_probe(
     channel: str,
     k_ratio: float,
@@ -240,7 +251,6 @@ def acc_feedback_probe(
     tell whether the sampled loop is stable (point 1 of the module docstring)."""
     from fieldkit.control.fuzzy import RuleBase
     from fieldkit.control.fuzzy_controller import ChannelScales, FuzzyController
-    from fieldkit.control.training.tuning import observer_for
     from fieldkit.errors import SimulationError
     from fieldkit.plant.engine import simulate
 
@@ -255,7 +265,7 @@ def acc_feedback_probe(
     on = ChannelScales(acc_edge, 1e12, k_ratio * inertia * acc_edge)
     sp = plant.sprayer
     ctrl = FuzzyController(
-        observer=observer_for(plant, "paper", rate_hz),
+        observer=_probe_observer(rate_hz).copy(),
         geometry=(sp.front_axle_m, sp.rear_axle_m, sp.track_m),
         c_eq_nspm=plant.hps.linear_damping_Nspm(),
         scales=tuple(on if k == idx else off for k in range(3)),
@@ -265,11 +275,11 @@ def acc_feedback_probe(
         label=f"inertial-{channel}",
         rate_hz=rate_hz,
     )
-    p0 = simulate(plant, road, None, actuator="ideal")
     try:
         r = simulate(plant, road, ctrl, actuator="ideal")
     except SimulationError:  # diverged outright: the plainest instability
         return ProbeResult(channel, float(k_ratio), -1.0, False, math.inf)
+    p0 = simulate(plant, road, None, actuator="ideal")
     n_sub = round(float(r.metadata["fs_hz"]) / rate_hz)
     g = _generalised(r, channel)[::n_sub]
     g = g[len(g) // 5 :]  # past the start-up

@@ -273,9 +273,6 @@ class StudyResult:
 
     def notes(self) -> list[str]:
         """The table's notes: actuator, metric, and the best J any row reaches."""
-        j = self.j_cost()
-        best = min((k for k in j if k != "passive"), key=lambda k: j[k], default="passive")
-        gain = 100.0 * (1.0 - j[best] / j["passive"])
         act = (
             "ideal force actuator (delivered force = command, unlimited, no lag)"
             if self.actuator == "ideal"
@@ -286,8 +283,15 @@ class StudyResult:
             f"actuator: {act}",
             f"metric: {self.metric}"
             + (f", mean of road seeds {list(self.seeds)}" if self.seeds else ""),
-            f"best J (Eq. 12) reached by any controller here: {best}, {gain:.1f} % below passive",
+            self.best_j_note(),
         ]
+
+    def best_j_note(self) -> str:
+        """Which controller reaches the lowest J here, and how far below passive."""
+        j = self.j_cost()
+        best = min((k for k in j if k != "passive"), key=lambda k: j[k], default="passive")
+        gain = 100.0 * (1.0 - j[best] / j["passive"])
+        return f"best J (Eq. 12) reached by any controller here: {best}, {gain:.1f} % below passive"
 
     def to_pandas(self) -> pd.DataFrame:
         """Mean metric, improvement against passive [%], paper numbers, control effort."""
@@ -329,7 +333,7 @@ class StudyResult:
         build = table3_comparison if self.table == "table3" else table4_comparison
         notes = [
             f"{self.metric}, {runs}",
-            self.notes()[-1],
+            self.best_j_note(),
             (
                 "what each controller costs (force, flow, power, stroke, tyre load): table "
                 f"{name}-cost"
