@@ -49,7 +49,7 @@ def test_bad_ratio_is_refused() -> None:
         limits.channel_scan(seeds=(0,))
 
 
-def test_linearised_radius_reduces_to_one_mode_without_plant_coupling() -> None:
+def test_linearised_radius_is_below_one_under_the_bound_and_above_it_past() -> None:
     # well below the boundary the linearised loop is stable, far above it is not
     for channel in limits.CHANNELS:
         assert limits.sampled_loop_radius(channel, 0.5) < 1.0
