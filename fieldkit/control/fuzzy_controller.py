@@ -39,6 +39,22 @@ destabilises the wheel hop once its local slope ``2 c2 |v|`` exceeds about twice
 the linear law. The linear law leaves the quadratic residual of the damper, about 40 % of
 its RMS force for a Gaussian strut rate, which bounds what the body channels can isolate.
 
+Full-state consequent (``state_gain``, optional). The paper's channels see two inputs each,
+the body acceleration and its velocity estimate. On the ideal actuator that information
+bounds them well short of the full-state LQR peer (J of Eq. 12 0.760 against 0.342 on
+Table 4's roads; ``fieldkit study limits`` shows why: the wheel, warp and road states are
+out of their reach). The full-state structure gives every rule the same extra consequent
+term, the LQR peer's ``-K x_hat`` on the same observer; since the rule weights sum to one
+(Eq. 11) a rule-independent term adds outside the inference, so the controller is
+
+    f = S [F_heave, M_pitch, M_roll](fuzzy channels) + gamma c_eq defl_rate - K x_hat.
+
+With silent channels it *is* the LQR peer (tested to 1e-12); the tuning then shapes the
+fuzzy channels on top of it, and the variable universe and the FNN act on those channels.
+Which structure ships is decided by the training J
+(:mod:`fieldkit.control.training.defaults`); the paper's two-input form stays available
+as ``afsa-bp-ts-2in``.
+
 The compiled step is :func:`fieldkit.control.fuzzy_kernel.fuzzy_step` (parameter layout
 there); the kernel state is the observer's slice and a tick counter.
 """
@@ -70,6 +86,7 @@ from fieldkit.control.fuzzy_kernel import (
     P_OBS_LEN,
     P_SCALE,
     P_SPLIT,
+    P_STATE_K,
     P_UNIVERSE,
     force_split,
 )
@@ -144,6 +161,11 @@ class FuzzyController(Controller):
         Own saturation of each corner command [N] (inf: only the actuator limits); the
         shipped controllers take the peers' start-up guard
         (:func:`fieldkit.control.linear_tune.force_limit`).
+    state_gain
+        Optional full-state term of the consequents, shape (4, n) with ``n`` the observer's
+        state count [N per state unit]: every corner command gets ``-state_gain @ x_hat``
+        (see "Full-state consequent" in the module docstring). None: the paper's two-input
+        controller.
     """
 
     observer: np.ndarray
@@ -159,6 +181,7 @@ class FuzzyController(Controller):
     label: str = "ts-fixed"
     rate_hz: float = 1000.0
     f_max_n: float = math.inf
+    state_gain: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.universe not in UNIVERSES:
@@ -189,7 +212,21 @@ class FuzzyController(Controller):
             raise ParameterError(f"c_eq_nspm = {self.c_eq_nspm!r} must be finite and >= 0")
         # re-packed: model files of earlier versions carry a shorter observer layout
         object.__setattr__(self, "observer", repack(np.asarray(self.observer, dtype=float)))
+        if self.state_gain is not None:
+            k = np.asarray(self.state_gain, dtype=float)
+            n = int(self.observer[0])
+            if k.shape != (4, n) or not np.all(np.isfinite(k)):
+                raise ParameterError(
+                    f"state_gain must be a finite (4, {n}) array for this observer "
+                    f"({n} states), got shape {k.shape}"
+                )
+            object.__setattr__(self, "state_gain", k)
         object.__setattr__(self, "name", self.label)
+
+    @property
+    def structure(self) -> str:
+        """``"full-state"`` with a state gain, else ``"two-input"`` (the paper's form)."""
+        return "two-input" if self.state_gain is None else "full-state"
 
     @property
     def kind(self) -> int:
@@ -203,7 +240,8 @@ class FuzzyController(Controller):
     def pack(self) -> np.ndarray:
         """Kernel parameter vector (layout ``P_*``)."""
         obs = self.observer
-        p = np.zeros(P_OBS + len(obs))
+        n_k = 0 if self.state_gain is None else self.state_gain.size
+        p = np.zeros(P_OBS + len(obs) + n_k)
         p[P_UNIVERSE] = float(UNIVERSES.index(self.universe))
         p[P_ALLOC] = 1.0 if self.allocation == "body" else 0.0  # kernel: 0 corner, 1 body
         p[P_E] = UNIVERSE_E
@@ -227,7 +265,10 @@ class FuzzyController(Controller):
         p[P_CONS : P_CONS + 3 * N_RULES] = self.rules.consequents().ravel()
         if self.fnn_theta is not None:
             p[P_FNN : P_FNN + FNN_N_PARAMS] = self.fnn_theta
-        p[P_OBS:] = obs
+        p[P_OBS : P_OBS + len(obs)] = obs
+        if self.state_gain is not None:
+            p[P_STATE_K] = float(P_OBS + len(obs))
+            p[P_OBS + len(obs) :] = self.state_gain.ravel()
         return p
 
     def initial_state(self) -> np.ndarray:
@@ -245,6 +286,7 @@ class FuzzyController(Controller):
             "allocation": self.allocation,
             "gamma": self.gamma,
             "f_max_n": None if math.isinf(self.f_max_n) else self.f_max_n,
+            "state_gain": None if self.state_gain is None else self.state_gain.tolist(),
             "c_eq_nspm": self.c_eq_nspm,
             "geometry_m": list(self.geometry),
             "scales": [{"acc": s.acc, "vel": s.vel, "force": s.force} for s in self.scales],

@@ -7,7 +7,9 @@ Parameter layout (offsets ``P_*``): universe mode (0 fixed, 1 classic, 2 FNN), a
 (0 corner, 1 body), ``E``, ``C``, classic ``tau1, eps1, tau2, eps2``, damper compensation
 ``gamma``, observer state length, channel count, the own force limit [N], per channel
 (acc scale, vel scale, force scale), per corner ``c_eq`` [N s/m], the 4 x 3 force split,
-49 x 3 consequents, 126 FNN parameters, then the packed observer. The observer's slice of
+49 x 3 consequents, 126 FNN parameters, the index of the full-state gain (0: none), then
+the packed observer and, when there is one, the (4, n) full-state gain row-major [N per
+state unit]. The observer's slice of
 the state is ``s[0:n_obs]``, then one tick counter ``s[n_obs]``, then the FNN's scratch
 (:data:`~fieldkit.control.fnn.FNN_WORK` floats, no meaning between ticks): the step
 allocates nothing.
@@ -25,6 +27,7 @@ from fieldkit.control.observer_kernel import (
     OBS_BODY_RATE,
     OBS_DEFL_RATE,
     OBS_VS,
+    OBS_X,
     observer_set_input,
     observer_step,
 )
@@ -59,7 +62,8 @@ P_CEQ = 24  # 4 corners, linear-equivalent strut damping [N s/m]
 P_SPLIT = 28  # 4 x 3 body-to-corner force split, row-major
 P_CONS = 40  # 49 x 3 consequents
 P_FNN = P_CONS + 3 * N_RULES  # 126 FNN parameters
-P_OBS = P_FNN + FNN_N_PARAMS  # observer parameter vector
+P_STATE_K = P_FNN + FNN_N_PARAMS  # index of the (4, n) state gain after the observer (0: none)
+P_OBS = P_STATE_K + 1  # observer parameter vector (then the state gain, when there is one)
 """Offsets into the packed parameter vector of :class:`FuzzyController`."""
 
 
@@ -155,6 +159,16 @@ def fuzzy_step(
                 a1, a2, beta = b1, b2, bb
             if i == log_ch:
                 x1_log, x2_log = x1, x2
+    k_at = int(p[P_STATE_K])
+    if k_at > 0:
+        # the rule-independent full-state term of the consequents, u -= K x_hat
+        n = int(obs[0])
+        for i in range(4):
+            acc = 0.0
+            row = k_at + i * n
+            for j in range(n):
+                acc += p[row + j] * s[OBS_X + j]
+            u[i] -= acc
     gamma = p[P_GAMMA]
     if gamma != 0.0:
         for i in range(4):

@@ -82,6 +82,11 @@ class _ObserverBased(Controller):
         self.model: ObserverModel = plant_model(plant, self.tuning)
         self._obs_p = pack_discrete(discretise(self.model, self.tuning, 1.0 / self.rate_hz))
 
+    @property
+    def observer_params(self) -> np.ndarray:
+        """The packed discrete observer this controller runs (a copy)."""
+        return self._obs_p.copy()
+
     def initial_state(self) -> np.ndarray:
         """Observer slice at the start of a run: at static equilibrium, no force."""
         return np.zeros(ok.observer_state_size(self._obs_p))

@@ -18,7 +18,9 @@ File layout (``format = "fieldkit-controller"``, ``format_version = 1``)::
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +65,7 @@ def controller_from_dict(doc: dict[str, Any], source: str = "<dict>") -> FuzzyCo
     try:
         c = doc["controller"]
         theta = c.get("fnn_theta")
+        k = c.get("state_gain")
         return FuzzyController(
             observer=np.asarray(c["observer"], dtype=float),
             geometry=tuple(float(v) for v in c["geometry_m"]),  # type: ignore[arg-type]
@@ -77,6 +80,7 @@ def controller_from_dict(doc: dict[str, Any], source: str = "<dict>") -> FuzzyCo
             f_max_n=float("inf") if c.get("f_max_n") is None else float(c["f_max_n"]),
             label=str(c["name"]),
             rate_hz=float(c["rate_hz"]),
+            state_gain=None if k is None else np.asarray(k, dtype=float),
         )
     except FieldkitError as err:
         raise ControllerError(f"{source}: invalid controller parameters: {err}") from err
@@ -90,10 +94,14 @@ def save(
     """Write ``controller`` (and its provenance) to ``path`` as JSON; returns the path."""
     path = Path(path)
     doc = controller_to_dict(controller, provenance)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+        tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+        os.replace(tmp, path)  # atomic: a reader sees the old file or the new one
     except OSError as err:
+        with contextlib.suppress(OSError):  # the temporary may never have been made
+            tmp.unlink()
         raise ControllerError(f"cannot write controller file {str(path)!r}: {err}") from err
     return path
 
