@@ -69,7 +69,7 @@ def main() -> None:
     if not args.train:
         return
     shipped, prov = model_io.load_with_provenance(default_path("afsa-bp-ts", args.actuator))
-    data = fig8_data(args.actuator)  # the record the shipped models were trained on
+    data = fig8_data(args.actuator, "afsa-bp-ts")  # the record it was trained on
     hyper = TrainHyper.from_dict(prov["hyper"])
     t0, c0 = time.perf_counter(), time.process_time()
     res = train("afsa-bp", int(prov["seed"]), data, hyper)

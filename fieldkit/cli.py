@@ -515,7 +515,8 @@ def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     p.add_argument(
         "--controller",
         default="passive",
-        help="passive, skyhook, lqr, ts-fixed, vu-ts, bp-ts, afsa-bp-ts, or a MODEL.json",
+        help="passive, skyhook, lqr, ts-fixed, vu-ts, bp-ts, afsa-bp-ts, afsa-bp-ts-2in, "
+        "or a MODEL.json",
     )
     p.add_argument("--seed", type=int, default=0, help="road seed")
     p.add_argument("--preset", default="paper", help="plant preset (paper, ordinary)")

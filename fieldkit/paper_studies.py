@@ -29,8 +29,6 @@ if TYPE_CHECKING:
     from fieldkit.control.studies import StudyResult
     from fieldkit.report.html import FigureBlock
 
-STUDY_CONTROLLERS: tuple[str, ...] = ("passive", "bp-ts", "afsa-bp-ts", "skyhook", "lqr")
-"""Rows of Tables 3 and 4: the paper's three plus the usual peers."""
 FIGURE_CONTROLLERS: tuple[str, ...] = ("passive", "bp-ts", "afsa-bp-ts")
 """Controllers drawn in Figs. 9-12 (the paper's three)."""
 ACTUATORS: tuple[str, ...] = ("valve", "ideal")
@@ -85,7 +83,7 @@ def _figure_runs(road: str, actuator: str, seed: int) -> dict[str, pd.DataFrame]
 def _table_task(table: str, actuator: str, n_seeds: int) -> StudyResult:
     from fieldkit.control.studies import comparison_study
 
-    return comparison_study(STUDY_CONTROLLERS, table=table, actuator=actuator, n_seeds=n_seeds)
+    return comparison_study(None, table=table, actuator=actuator, n_seeds=n_seeds)
 
 
 def _pool(workers: int | None) -> Executor:

@@ -32,6 +32,14 @@ can be read against them (``fieldkit study limits --actuator ideal``).
    the lags. The spool is fully open only 0.2 % of the time, yet the rated flow binds: it
    is the flow at every opening, not only at the stop.
 
+These are bounds of the paper's two-input structure. Its information is the larger bound on
+the ideal actuator: the 18-state LQR peer, which also estimates the wheels, the warp mode
+and the road, reaches J 0.342 on Table 4's roads against the two-input AFSA-BP&T-S's 0.760.
+The shipped ideal-actuator controllers therefore carry the LQR peer's state feedback in
+their consequents (the full-state structure of
+:mod:`fieldkit.control.fuzzy_controller`); the studies below run whatever is shipped, so
+on the ideal actuator :func:`channel_scan` scans the fuzzy channels on top of that term.
+
 Everything here runs on the training roads (seeds of
 :data:`fieldkit.control.training.tuning.TRAINING_SEEDS`), never on the evaluation seeds of
 Table 4.

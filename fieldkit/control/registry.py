@@ -9,6 +9,10 @@ gains are in ``linear_gains.json`` beside them, produced by
 ``python -m fieldkit.control.linear_tune``), or a path ending in ``.json``
 (a trained controller file, :mod:`fieldkit.control.model_io`). Each shipped fuzzy default
 is tuned for one actuator model, so the actuator is part of the look-up.
+
+``afsa-bp-ts-2in`` is the paper's two-input AFSA-BP&T-S: its own file where the shipped
+default is the full-state structure (:mod:`fieldkit.control.training.defaults`), otherwise
+the default itself under that name.
 """
 
 from __future__ import annotations
@@ -19,13 +23,16 @@ from typing import Any
 
 from fieldkit.control import model_io
 from fieldkit.control.base import Controller, Passive
+from fieldkit.control.fuzzy_controller import FuzzyController
 from fieldkit.errors import ControllerError, unknown_name
 
 FUZZY_DEFAULTS: tuple[str, ...] = ("ts-fixed", "vu-ts", "bp-ts", "afsa-bp-ts")
 """Names of the shipped fuzzy controllers."""
 LINEAR: tuple[str, ...] = ("skyhook", "lqr")
 """Names of the linear peers (fieldkit.control.linear)."""
-NAMES: tuple[str, ...] = ("passive", *LINEAR, *FUZZY_DEFAULTS)
+TWO_INPUT = "afsa-bp-ts-2in"
+"""The paper's two-input AFSA-BP&T-S (see the module docstring)."""
+NAMES: tuple[str, ...] = ("passive", *LINEAR, *FUZZY_DEFAULTS, TWO_INPUT)
 """Every controller name the registry knows."""
 ACTUATORS: tuple[str, ...] = ("ideal", "valve")
 
@@ -62,17 +69,28 @@ def get_controller(name: str, *, actuator: str = "valve", plant: Any = None) -> 
         raise unknown_name("actuator", actuator, ACTUATORS)
     if name == "passive":
         return Passive()
+    if name == TWO_INPUT:
+        if default_path(name, actuator).exists():
+            return _shipped(name, actuator)
+        default = _shipped("afsa-bp-ts", actuator)
+        if default.state_gain is not None:
+            _shipped(name, actuator)  # raises: the two-input file is missing
+        return default.with_(label=name)
     if name in FUZZY_DEFAULTS:
-        path = default_path(name, actuator)
-        if not path.exists():
-            raise ControllerError(
-                f"shipped controller {name!r} for actuator {actuator!r} is missing ({path}); "
-                "rebuild with `python -m fieldkit.control.training --build-defaults`"
-            )
-        return model_io.load(path)
+        return _shipped(name, actuator)
     if name in LINEAR:
         return _linear(name, actuator, plant)
     raise unknown_name("controller", name, [*NAMES, "<file>.json"])
+
+
+def _shipped(name: str, actuator: str) -> FuzzyController:
+    path = default_path(name, actuator)
+    if not path.exists():
+        raise ControllerError(
+            f"shipped controller {name!r} for actuator {actuator!r} is missing ({path}); "
+            "rebuild with `python -m fieldkit.control.training --build-defaults`"
+        )
+    return model_io.load(path)
 
 
 def _linear(name: str, actuator: str, plant: Any) -> Controller:

@@ -29,7 +29,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pandas as pd
@@ -44,7 +44,23 @@ SIGNALS: tuple[str, str, str] = ("body_acc", "pitch_acc", "roll_acc")
 TABLES: tuple[str, str] = ("table3", "table4")
 """Valid ``table`` names."""
 TABLE_CONTROLLERS: tuple[str, ...] = ("passive", "bp-ts", "afsa-bp-ts", "skyhook", "lqr")
-"""Rows of the shipped Tables 3-4 (registry names)."""
+"""Rows of the shipped Tables 3-4 (registry names); see :func:`table_controllers`."""
+
+
+def table_controllers(actuator: str) -> tuple[str, ...]:
+    """Rows of Tables 3-4 for ``actuator``: :data:`TABLE_CONTROLLERS`, and after
+    ``afsa-bp-ts`` the paper's two-input ``afsa-bp-ts-2in`` when the shipped default is the
+    full-state structure (:mod:`fieldkit.control.training.defaults`), so the table shows
+    what the structure is worth."""
+    from fieldkit.control.registry import TWO_INPUT, get_controller
+
+    default = get_controller("afsa-bp-ts", actuator=actuator)
+    if getattr(default, "structure", "two-input") == "two-input":
+        return TABLE_CONTROLLERS
+    at = TABLE_CONTROLLERS.index("afsa-bp-ts") + 1
+    return (*TABLE_CONTROLLERS[:at], TWO_INPUT, *TABLE_CONTROLLERS[at:])
+
+
 FIG8_LABELS: dict[str, str] = {"afsa": "AFSA", "bp": "BP", "pso-bp": "PSO-BP", "afsa-bp": "AFSA-BP"}
 """Training method -> the row name of the paper's Fig. 8 in ``PAPER_VALUES["fig8"]``."""
 EFFORT_COLUMNS: tuple[str, ...] = (
@@ -141,20 +157,30 @@ class Fig8Result:
         return "\n".join(lines)
 
 
-def fig8_data(actuator: str = "ideal") -> TrainingData:
-    """The FNN training record of the shipped models for ``actuator``: the closed-loop run
-    of the shipped ``vu-ts`` on the training road of its provenance
+def fig8_data(actuator: str = "ideal", model: str = "afsa-bp-ts-2in") -> TrainingData:
+    """The FNN training record of the shipped model ``model`` for ``actuator``: the
+    closed-loop run of its classic variable universe on the training road of its provenance
     (:func:`fieldkit.control.training.tuning.make_training_data`), the same samples
-    ``python -m fieldkit.control.training --build-defaults`` trained on."""
+    ``python -m fieldkit.control.training --build-defaults`` trained it on.
+
+    The default is the paper's two-input AFSA-BP&T-S (``afsa-bp-ts-2in``, the shipped
+    default itself where that is two-input): Fig. 8 compares training methods on the
+    paper's FNN. In the full-state structure the tuning leaves the heave and pitch channels
+    idle (their inputs sit at the universe's centre or edge), so two thirds of that record
+    carry no information about the expansion factors.
+    """
     from fieldkit.control import model_io
-    from fieldkit.control.registry import ACTUATORS, default_path
+    from fieldkit.control.registry import ACTUATORS, TWO_INPUT, default_path
     from fieldkit.control.training.tuning import make_training_data, setup_from_dict
     from fieldkit.errors import unknown_name
 
     if actuator not in ACTUATORS:
         raise unknown_name("actuator", actuator, ACTUATORS)
-    vu, prov = model_io.load_with_provenance(default_path("vu-ts", actuator))
-    return make_training_data(setup_from_dict(prov["tuning"]), vu)
+    path = default_path(model, actuator)
+    if model == TWO_INPUT and not path.exists():
+        path = default_path("afsa-bp-ts", actuator)  # the default is the two-input form
+    ctrl, prov = model_io.load_with_provenance(path)
+    return make_training_data(setup_from_dict(prov["tuning"]), ctrl)
 
 
 def fig8_study(
@@ -293,6 +319,34 @@ class StudyResult:
         gain = 100.0 * (1.0 - j[best] / j["passive"])
         return f"best J (Eq. 12) reached by any controller here: {best}, {gain:.1f} % below passive"
 
+    PAIRED_LABELS: ClassVar[dict[str, str]] = {
+        "afsa-bp-ts": "AFSA-BP&T-S",
+        "bp-ts": "BP&T-S",
+        "skyhook": "skyhook",
+        "lqr": "LQR",
+    }
+
+    def paired_notes(self) -> list[str]:
+        """Paired tests of J over the roads (Table 4 with >= 2 seeds): AFSA-BP&T-S against
+        BP&T-S, and against the peer (skyhook, LQR) with the lower J."""
+        if len(self.seeds) < 2 or "afsa-bp-ts" not in self.values:
+            return []
+        j = self.j_cost()
+        peers = [k for k in ("skyhook", "lqr") if k in self.values]
+        others = [k for k in ("bp-ts",) if k in self.values]
+        if peers:
+            others.append(min(peers, key=lambda k: j[k]))
+        out = []
+        for other in others:
+            pj = self.paired_j("afsa-bp-ts", other)
+            out.append(
+                f"AFSA-BP&T-S against {self.PAIRED_LABELS[other]} on the same {int(pj['n'])} "
+                f"roads: J of Eq. (12) differs by {pj['mean_diff']:+.4f} (95 % bootstrap CI "
+                f"{pj['ci_low']:+.4f} to {pj['ci_high']:+.4f}), paired sign-flip p = "
+                f"{pj['p_value']:.3f}"
+            )
+        return out
+
     def to_pandas(self) -> pd.DataFrame:
         """Mean metric, improvement against passive [%], paper numbers, control effort."""
         paper = _paper(self.table)
@@ -339,13 +393,7 @@ class StudyResult:
                 f"{name}-cost"
             ),
         ]
-        if "afsa-bp-ts" in self.values and "bp-ts" in self.values and len(self.seeds) >= 2:
-            pj = self.paired_j("afsa-bp-ts", "bp-ts")
-            notes.append(
-                f"AFSA-BP&T-S against BP&T-S on the same {int(pj['n'])} roads: J of Eq. (12) "
-                f"differs by {pj['mean_diff']:+.4f} (95 % bootstrap CI {pj['ci_low']:+.4f} to "
-                f"{pj['ci_high']:+.4f}), paired sign-flip p = {pj['p_value']:.3f}"
-            )
+        notes.extend(self.paired_notes())
         table = build(means, actuator=self.actuator, notes=notes, row_labels=row_labels)
         return replace(table, name=name, title=f"{table.title} - {self.actuator} actuator")
 
@@ -478,7 +526,7 @@ def comparison_study(
     controllers
         name -> controller (None = passive), or registry names
         (:func:`fieldkit.control.registry.get_controller` for ``actuator``); default
-        :data:`TABLE_CONTROLLERS`. ``"passive"`` is added if missing.
+        :func:`table_controllers`. ``"passive"`` is added if missing.
     table
         ``"table3"`` or ``"table4"``.
     actuator
@@ -496,7 +544,7 @@ def comparison_study(
 
     plant = get_preset(plant_preset)
     if controllers is None:
-        controllers = TABLE_CONTROLLERS
+        controllers = table_controllers(actuator)
     if isinstance(controllers, Mapping):
         ctrls: dict[str, Controller | None] = dict(controllers)
     else:
@@ -538,8 +586,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--actuator", default="valve", help="ideal or valve (default valve)")
     ap.add_argument("--seeds", type=int, default=None, help="road seeds (table4, default 8) "
                     "or training seeds (fig8, default 5)")  # fmt: skip
-    ap.add_argument("--controllers", default=",".join(TABLE_CONTROLLERS),
-                    help="comma-separated registry names or MODEL.json paths")  # fmt: skip
+    ap.add_argument("--controllers", default=None,
+                    help="comma-separated registry names or MODEL.json paths (default: "
+                    "the table's rows, table_controllers)")  # fmt: skip
     ap.add_argument("--out", type=Path, help="also write the table as CSV")
     args = ap.parse_args(argv)
     try:
@@ -549,7 +598,7 @@ def main(argv: list[str] | None = None) -> int:
             frame = res.to_pandas()
         else:
             tab = comparison_study(
-                args.controllers.split(","),
+                None if args.controllers is None else args.controllers.split(","),
                 table=args.study,
                 actuator=args.actuator,
                 n_seeds=args.seeds or 8,

@@ -80,6 +80,7 @@ class ControllerStyle:
 CONTROLLER_STYLES: dict[str, ControllerStyle] = {
     "passive": ControllerStyle("#555555", "-", "Passive", ""),
     "afsa-bp-ts": ControllerStyle("#D55E00", "-", "AFSA-BP&T-S", "//"),
+    "afsa-bp-ts-2in": ControllerStyle("#882255", (0, (1, 1)), "AFSA-BP&T-S, two-input", "oo"),
     "bp-ts": ControllerStyle("#0072B2", "--", "BP&T-S", ".."),
     "vu-ts": ControllerStyle("#009E73", "-.", "VU T-S", "xx"),
     "ts-fixed": ControllerStyle("#E69F00", (0, (5, 1.5)), "T-S (fixed universe)", "\\\\"),

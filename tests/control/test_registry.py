@@ -14,7 +14,7 @@ from fieldkit.control.fnn import ALPHA_MAX, ALPHA_MIN, forward
 from fieldkit.control.fuzzy import ClassicAlpha, ts_infer_reference
 from fieldkit.control.fuzzy_controller import FuzzyController
 from fieldkit.control.fuzzy_kernel import force_split, fuzzy_step
-from fieldkit.control.observer_kernel import OBS_BODY_RATE, OBS_DEFL_RATE, observer_step
+from fieldkit.control.observer_kernel import OBS_BODY_RATE, OBS_DEFL_RATE, OBS_X, observer_step
 from fieldkit.control.registry import NAMES, default_path, get_controller
 from fieldkit.errors import ControllerError, ParameterError
 from fieldkit.plant.signals import N_D, N_Y, Y_BODY_ACC, Y_PITCH_ACC, Y_ROLL_ACC
@@ -44,15 +44,22 @@ def _python_step(c: FuzzyController, s: np.ndarray, y: np.ndarray) -> np.ndarray
         y_n = ts_infer_reference(x1, x2, a1, a2, np.sqrt(a1 * a2), c.rules.consequents())
         gen.append(sc.force * y_n / 5.0)
     u = force_split(*c.geometry) @ np.array(gen)
+    if c.state_gain is not None:  # the full-state consequent, -K x_hat
+        n = c.state_gain.shape[1]
+        u = u - c.state_gain @ s[OBS_X : OBS_X + n]
     u = u + c.gamma * c.c_eq_nspm * s[OBS_DEFL_RATE : OBS_DEFL_RATE + 4]
     u = np.clip(u, -c.f_max_n, c.f_max_n)  # the controller's own force limit
     s[23 - 4 : 23] = u  # OBS_U: the force the observer will see next tick
     return np.asarray(u)
 
 
+@pytest.mark.parametrize("actuator", ["ideal", "valve"])
 @pytest.mark.parametrize("universe", ["fixed", "classic", "fnn"])
-def test_kernel_matches_python_second_implementation(universe: str) -> None:
-    c = _model().with_(universe=universe, alpha=ClassicAlpha(0.4, 0.1, 0.6, 0.2))
+def test_kernel_matches_python_second_implementation(universe: str, actuator: str) -> None:
+    # ideal: the full-state structure (state gain), valve: the paper's two-input form
+    c = model_io.load(default_path("afsa-bp-ts", actuator))
+    assert c.structure == {"ideal": "full-state", "valve": "two-input"}[actuator]
+    c = c.with_(universe=universe, alpha=ClassicAlpha(0.4, 0.1, 0.6, 0.2))
     p = c.pack()
     rng = np.random.default_rng(0)
     s_k, s_p = c.initial_state(), c.initial_state()
@@ -109,3 +116,34 @@ def test_registry_names_and_errors(tmp_path: Path) -> None:
     with pytest.raises(ControllerError, match="not a fieldkit controller file"):
         model_io.load(bad)
     assert "ts-fixed" in NAMES
+
+
+def test_two_input_variant_by_name() -> None:
+    # ideal: its own file (the default is full-state); valve: the default, renamed
+    ideal = get_controller("afsa-bp-ts-2in", actuator="ideal")
+    assert isinstance(ideal, FuzzyController)
+    assert ideal.structure == "two-input"
+    assert ideal.name == "afsa-bp-ts-2in"
+    valve = get_controller("afsa-bp-ts-2in", actuator="valve")
+    default = get_controller("afsa-bp-ts", actuator="valve")
+    assert isinstance(valve, FuzzyController)
+    assert valve.name == "afsa-bp-ts-2in"
+    np.testing.assert_array_equal(valve.pack(), default.pack())
+
+
+def test_state_gain_shape_is_checked() -> None:
+    c = _model()
+    with pytest.raises(ParameterError, match=r"state_gain must be a finite \(4, 18\) array"):
+        c.with_(state_gain=np.zeros((4, 3)))
+
+
+def test_save_is_atomic_and_leaves_no_temporary(tmp_path: Path) -> None:
+    c = _model()
+    path = model_io.save(c, tmp_path / "m.json")
+    before = path.read_bytes()
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(ControllerError, match="cannot write controller file"):
+        model_io.save(c, blocker / "m.json")  # parent is a file
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "m.json"]

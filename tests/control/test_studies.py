@@ -152,15 +152,23 @@ def test_command_line_writes_the_table(tmp_path: Path, capsys: pytest.CaptureFix
     assert "unknown controller 'pid'" in capsys.readouterr().err
 
 
-def test_fig8_data_is_the_record_the_shipped_models_learnt() -> None:
-    """fig8_data rebuilds the training record from the shipped vu-ts and its provenance;
-    its description (and so its sample counts) is the one stored in the shipped
-    afsa-bp-ts, so Fig. 8 is trained on the same samples as the shipped models."""
+@pytest.mark.parametrize(("model", "actuator"), [("afsa-bp-ts-2in", "ideal"),
+                                                 ("afsa-bp-ts", "ideal"),
+                                                 ("afsa-bp-ts-2in", "valve")])  # fmt: skip
+def test_fig8_data_is_the_record_the_shipped_models_learnt(model: str, actuator: str) -> None:
+    """fig8_data rebuilds the training record of a shipped model from its provenance; its
+    description (and so its sample counts) is the one stored in that model, so Fig. 8 is
+    trained on the same samples. ``afsa-bp-ts-2in`` on the valve is the default itself."""
     from fieldkit.control import model_io
     from fieldkit.control.registry import default_path
 
-    data = studies.fig8_data("ideal")
-    _, prov = model_io.load_with_provenance(default_path("afsa-bp-ts", "ideal"))
+    data = studies.fig8_data(actuator, model)
+    path = default_path(model, actuator)
+    _, prov = model_io.load_with_provenance(
+        path if path.exists() else default_path("afsa-bp-ts", actuator)
+    )
+    assert prov["tuning"]["structure"] == ("full-state" if model == "afsa-bp-ts" and
+                                           actuator == "ideal" else "two-input")  # fmt: skip
     assert data.description == prov["data"]
     assert len(data.x_train) == prov["data"]["n_train"]
     with pytest.raises(ParameterError, match="unknown actuator 'magic'"):
@@ -192,3 +200,9 @@ def test_paired_j_is_the_per_road_difference_of_j() -> None:
     assert pj["mean_diff"] == pytest.approx(float(d.mean()))
     assert pj["ci_low"] < pj["mean_diff"] < pj["ci_high"]
     assert pj["p_value"] == pytest.approx(2.0 / 2**8)  # every road favours a: p = 2 / 2^8
+
+
+def test_table_rows_show_the_two_input_form_beside_a_full_state_default() -> None:
+    ideal = studies.table_controllers("ideal")
+    assert ideal.index("afsa-bp-ts-2in") == ideal.index("afsa-bp-ts") + 1
+    assert studies.table_controllers("valve") == studies.TABLE_CONTROLLERS

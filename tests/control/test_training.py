@@ -7,6 +7,7 @@ import pytest
 
 from fieldkit.control import fnn
 from fieldkit.control.fuzzy import ClassicAlpha
+from fieldkit.control.fuzzy_controller import ChannelScales
 from fieldkit.control.training import (
     METHODS,
     AfsaHyper,
@@ -156,3 +157,38 @@ def test_weight_box_follows_the_targets() -> None:
     assert TrainHyper.from_dict(TrainHyper().to_dict()).w_box == "data"
     with pytest.raises(ParameterError, match="w_box"):
         TrainHyper(w_box="auto")
+
+
+def test_full_state_start_is_the_lqr_peer() -> None:
+    """The full-state structure runs the LQR peer's law plus the fuzzy channels: with silent
+    channels it is the peer to round-off, and the idle start of the tuning within 1e-5."""
+    from fieldkit.control.linear_tune import force_limit, tuned_lqr
+    from fieldkit.control.training import tuning
+    from fieldkit.plant.engine import simulate
+    from fieldkit.plant.params import get_preset
+    from fieldkit.plant.road import make_wheel_inputs
+
+    plant = get_preset("paper")
+    setup = TuningSetup(actuator="ideal", structure="full-state")
+    obs, gain = tuning.structure_base(plant, setup)
+    assert gain is not None
+    assert gain.shape == (4, 18)
+    z = tuning.start_vector("ideal", "full-state", plant)
+    fuzzy = tuning.controller_from_vector(
+        plant, obs, z, f_max_n=force_limit(plant, "ideal"), state_gain=gain
+    )
+    assert fuzzy.structure == "full-state"
+    assert fuzzy.gamma == 0.0
+    silent = fuzzy.with_(scales=tuple(ChannelScales(s.acc, s.vel, 1e-12) for s in fuzzy.scales))
+    road = make_wheel_inputs("class-d", 20 / 3.6, 3.0, seed=1000, convention="paper")
+    b = simulate(plant, road, tuned_lqr(plant, "ideal"), actuator="ideal")
+    for ctrl, rtol in ((silent, 1e-12), (fuzzy, 1e-5)):
+        a = simulate(plant, road, ctrl, actuator="ideal")
+        for sig in tuning.BODY_SIGNALS:
+            np.testing.assert_allclose(a.rms(sig), b.rms(sig), rtol=rtol)
+    assert b.rms("body_acc") > 0.0
+
+
+def test_unknown_structure_is_rejected() -> None:
+    with pytest.raises(TrainingError, match="unknown fuzzy structure 'three-input'"):
+        TuningSetup(structure="three-input")

@@ -12,6 +12,12 @@ The paper trains "the T-S fuzzy controller ... taking into account the evaluatio
 3. :func:`make_training_data` runs the tuned variable-universe controller in closed loop
    and logs its normalised inputs and ideal factors (the FNN's samples).
 
+Two consequent structures are tuned (:data:`STRUCTURES`): the paper's two-input form, whose
+channels see the body acceleration and its velocity estimate only, and the full-state form,
+whose consequents also carry the LQR peer's state feedback (``FuzzyController.state_gain``,
+"Full-state consequent" in :mod:`fieldkit.control.fuzzy_controller`). The shipped
+defaults take the structure with the lower training J (:mod:`.defaults`).
+
 Everything runs on **training roads only**: class D at 20 km/h, road convention "paper",
 seeds from :data:`TRAINING_SEEDS` (>= 1000), never the evaluation seeds 0..99 of
 :mod:`fieldkit.control.studies`. The actuator model is fixed before tuning and each
@@ -55,6 +61,8 @@ estimates drives the body (the heave improvement turns to -54 %). The likely cau
 shown: the deflection channel ties the estimates to the linear model's strut, whose
 damper differs from the real quadratic one. Fig. 5's observer study keeps its own sensor set
 (:mod:`fieldkit.control.tracking`)."""
+STRUCTURES: tuple[str, ...] = ("two-input", "full-state")
+"""Consequent structures of the fuzzy controllers (see the module docstring)."""
 RULES = RuleBase(k_acc=1.0, k_vel=1.0, s_acc=0.5, s_vel=0.5)
 """Rule base of the shipped controllers: unit local gains (the channel scales carry the
 physical gains) stiffening by 50 % from ZO to NB/PB."""
@@ -82,6 +90,9 @@ class TuningSetup:
         Road PSD convention (``"paper"`` reproduces Table 4's passive row).
     rate_hz
         Control rate of the tuned controllers [Hz] (the plant runs at 1 kHz).
+    structure
+        ``"two-input"`` (the paper's channels alone) or ``"full-state"`` (the channels on
+        top of the shipped LQR peer's state feedback and observer for ``actuator``).
     """
 
     plant_preset: str = "paper"
@@ -92,8 +103,13 @@ class TuningSetup:
     seeds: tuple[int, ...] = (1000,)
     convention: str = "paper"
     rate_hz: float = CONTROL_RATE_HZ
+    structure: str = "two-input"
 
     def __post_init__(self) -> None:
+        if self.structure not in STRUCTURES:
+            raise TrainingError(
+                f"unknown fuzzy structure {self.structure!r}; valid: {', '.join(STRUCTURES)}"
+            )
         bad = [s for s in self.seeds if s not in TRAINING_SEEDS]
         if bad:
             raise TrainingError(
@@ -124,6 +140,24 @@ def observer_for(plant: Any, convention: str, rate_hz: float = 1000.0) -> np.nda
     return observer_pack(plant, tuning, 1.0 / rate_hz)
 
 
+def structure_base(plant: Any, setup: TuningSetup) -> tuple[np.ndarray, np.ndarray | None]:
+    """(packed observer, state gain or None) of the controllers of ``setup.structure``.
+
+    Two-input: the accelerometer/gyro observer (:func:`observer_for`), no state term.
+    Full-state: the shipped LQR peer for ``setup.actuator``
+    (:func:`fieldkit.control.linear_tune.tuned_lqr`): its observer (which also reads the
+    displacement sensors: the full state needs the deflections and the road, and the
+    accelerometer/gyro observer alone made the LQR gain diverge, J 18 against 0.12 on the
+    training road) and its gain ``K`` (4, 18).
+    """
+    if setup.structure == "two-input":
+        return observer_for(plant, setup.convention, setup.rate_hz), None
+    from fieldkit.control.linear_tune import tuned_lqr
+
+    lqr = tuned_lqr(plant, setup.actuator, rate_hz=setup.rate_hz)
+    return lqr.observer_params, lqr.gain
+
+
 def controller_from_vector(
     plant: Any,
     observer: np.ndarray,
@@ -135,11 +169,13 @@ def controller_from_vector(
     label: str = "ts-fixed",
     rate_hz: float = CONTROL_RATE_HZ,
     f_max_n: float = math.inf,
+    state_gain: np.ndarray | None = None,
 ) -> FuzzyController:
     """Build a body-level fuzzy controller from the tuning vector ``z``.
 
     ``z = [ln acc_h, ln vel_h, ln F_h, ln acc_p, ln vel_p, ln M_p, ln acc_r, ln vel_r,
     ln M_r, gamma]`` (SI units inside the logs: m/s^2, m/s, N; rad/s^2, rad/s, N m).
+    ``state_gain``: the full-state term (None: the two-input structure).
     """
     z = np.asarray(z, dtype=float)
     sp = plant.sprayer
@@ -163,15 +199,33 @@ def controller_from_vector(
         label=label,
         rate_hz=rate_hz,
         f_max_n=f_max_n,
+        state_gain=state_gain,
     )
 
 
-def start_vector(actuator: str) -> np.ndarray:
-    """Starting point of the search (an engineer's first guess per actuator)."""
+IDLE_CHANNEL: tuple[float, float] = (1e-6, 1.0)
+"""``(K/J, skyhook gain [N s/m or N m s/rad])`` of an idle channel: the start of the
+full-state search: its forces are negligible (the body accelerations are the LQR peer's
+to within 1e-5 relative, tested), so the search starts from that peer."""
+
+
+def start_vector(actuator: str, structure: str = "two-input", plant: Any = None) -> np.ndarray:
+    """Starting point of the search: an engineer's first guess per actuator (two-input), or
+    the LQR peer alone, its three channels idle and no damper compensation (full-state,
+    which needs ``plant`` for the body inertias)."""
     force = 2.0e4 if actuator == "ideal" else 4.0e3
     gamma = 0.9 if actuator == "ideal" else 0.0
     z = np.log([3.0, 0.3, force, 3.0, 0.3, force * 2.3, 1.0, 0.1, force * 0.95])
-    return np.concatenate([z, [gamma]])
+    z = np.concatenate([z, [gamma]])
+    if structure == "full-state":
+        if plant is None:
+            raise TrainingError("start_vector: the full-state start needs the plant")
+        sp = plant.sprayer
+        inertia = (sp.body_mass_kg, sp.pitch_inertia_kgm2, sp.roll_inertia_kgm2)
+        for ch in range(3):
+            z = _channel_vector(z, ch, IDLE_CHANNEL[0], inertia[ch], IDLE_CHANNEL[1])
+        z[9] = 0.0
+    return z
 
 
 BODY_SIGNALS: tuple[str, str, str] = ("body_acc", "pitch_acc", "roll_acc")
@@ -279,16 +333,18 @@ def tune_fuzzy(
     (``fieldkit study limits --actuator valve``, before this change).
     """
     ev = _Evaluator(setup)
-    obs = observer_for(ev.plant, setup.convention, setup.rate_hz)
+    obs, state_gain = structure_base(ev.plant, setup)
     f_max = force_limit(ev.plant, setup.actuator)  # the peers' start-up guard
 
     def build(z: np.ndarray) -> FuzzyController:
-        return controller_from_vector(ev.plant, obs, z, rate_hz=setup.rate_hz, f_max_n=f_max)
+        return controller_from_vector(
+            ev.plant, obs, z, rate_hz=setup.rate_hz, f_max_n=f_max, state_gain=state_gain
+        )
 
     def cost(z: np.ndarray) -> float:
         return ev.j(build(z))
 
-    z0 = start_vector(setup.actuator)
+    z0 = start_vector(setup.actuator, setup.structure, ev.plant)
     if prescan:
         sp = ev.plant.sprayer
         inertia = (sp.body_mass_kg, sp.pitch_inertia_kgm2, sp.roll_inertia_kgm2)
