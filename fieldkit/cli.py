@@ -83,7 +83,10 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     from fieldkit.plant.params import get_preset
 
     start = get_preset(args.start) if args.start else None
-    result = calibrate_paper_preset(n_seeds=args.seeds, duration_s=args.duration, start=start)
+    tables = ("table4",) if args.table4_only else ("table4", "table3")
+    result = calibrate_paper_preset(
+        n_seeds=args.seeds, duration_s=args.duration, start=start, tables=tables
+    )
     print(result)
     return 0
 
@@ -106,12 +109,18 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _add_calibrate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "calibrate",
-        help="refit the paper preset's unpublished parameters to Table 4's passive row",
-        description="Fit the pitch and roll inertia and the strut orifice area so that the "
-        "mean passive RMS over SEEDS class-D runs at 20 km/h (paper road convention) matches "
-        "Table 4's passive row (1.471 m/s^2, 1.535 rad/s^2, 0.430 rad/s^2). Prints the "
-        "fitted values that fieldkit/plant/params.py holds for the 'paper' preset.",
+        help="refit the paper preset's unpublished parameters to Tables 4 and 3's passive rows",
+        description="Fit the pitch and roll inertia and the strut orifice area to the six "
+        "passive figures the paper publishes: the mean passive RMS over SEEDS class-D runs at "
+        "20 km/h (paper road convention; Table 4: 1.471 m/s^2, 1.535 rad/s^2, 0.430 rad/s^2) "
+        "and the obstacle's ptp over the first 10 s (Table 3: 7.737 m/s^2, 4.322 rad/s^2, "
+        "2.052 rad/s^2), by least squares on their log errors. Prints the fitted values that "
+        "fieldkit/plant/params.py holds for the 'paper' preset.",
     )
+    p.add_argument(
+        "--table4-only", action="store_true",
+        help="fit Table 4's three figures exactly instead (Table 3 is then only a check)",
+    )  # fmt: skip
     p.add_argument("--seeds", type=_positive(int), default=8, help="road seeds 0..N-1")
     p.add_argument("--duration", type=_positive(float), default=50.0, help="run length [s]")
     p.add_argument("--start", default=None, help="start from this preset (default: paper)")

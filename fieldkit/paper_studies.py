@@ -80,6 +80,16 @@ def _figure_runs(road: str, actuator: str, seed: int) -> dict[str, pd.DataFrame]
     }
 
 
+def _row_labels(study: StudyResult) -> dict[str, str]:
+    """Display names of a study's rows: Table 6's spelling for the paper's three
+    (:data:`fieldkit.analysis.field.CONTROLLER_LABELS`), the legend names of
+    :mod:`fieldkit.report.style` for the others."""
+    from fieldkit.analysis.field import CONTROLLER_LABELS
+    from fieldkit.report.style import controller_style
+
+    return {n: CONTROLLER_LABELS.get(n, controller_style(n).label) for n in study.values}
+
+
 def _table_task(table: str, actuator: str, n_seeds: int) -> StudyResult:
     from fieldkit.control.studies import comparison_study
 
@@ -218,12 +228,13 @@ def run_studies(
         for act in actuators:
             suffix = "" if act == "valve" else f"-{act}"
             t4_study = tables["table4", act].result()
-            out.tables.append(t4_study.to_report_table(f"table4{suffix}"))
-            out.tables.append(t4_study.cost_table(f"table4{suffix}-cost"))
+            labels = _row_labels(t4_study)
+            out.tables.append(t4_study.to_report_table(f"table4{suffix}", row_labels=labels))
+            out.tables.append(t4_study.cost_table(f"table4{suffix}-cost", row_labels=labels))
             t3_study = tables["table3", act].result()
-            table3 = t3_study.to_report_table(f"table3{suffix}")
+            table3 = t3_study.to_report_table(f"table3{suffix}", row_labels=labels)
             out.tables.append(table3)
-            out.tables.append(t3_study.cost_table(f"table3{suffix}-cost"))
+            out.tables.append(t3_study.cost_table(f"table3{suffix}-cost", row_labels=labels))
             obstacle = runs["obstacle", act].result()
             class_d = runs["class-d", act].result()
             out.figures += [

@@ -33,7 +33,8 @@ def test_demo_builds_ingests_analyses_and_reports(tmp_path: Path) -> None:
     passive = run_simulation(road="class-d", controller="passive", seed=0).result
     body_col = next(c for c in t4.columns if "Sprung mass acceleration" in c and "fieldkit" in c
                     and "improvement" not in c)  # fmt: skip
-    assert float(t4.loc["passive", body_col]) == pytest.approx(passive.rms("body_acc"), rel=1e-3)
+    row = t4.loc["Passive suspension", body_col]  # rows by display name, as in Table 6
+    assert float(row) == pytest.approx(passive.rms("body_acc"), rel=1e-3)
 
     # A second run finds the campaign and skips every unchanged recording.
     again: list[str] = []

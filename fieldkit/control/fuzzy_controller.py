@@ -41,7 +41,7 @@ its RMS force for a Gaussian strut rate, which bounds what the body channels can
 
 Full-state consequent (``state_gain``, optional). The paper's channels see two inputs each,
 the body acceleration and its velocity estimate. On the ideal actuator that information
-bounds them well short of the full-state LQR peer (J of Eq. 12 0.760 against 0.342 on
+bounds them well short of the full-state LQR peer (J of Eq. 12 0.584 against 0.118 on
 Table 4's roads; ``fieldkit study limits`` shows why: the wheel, warp and road states are
 out of their reach). The full-state structure gives every rule the same extra consequent
 term, the LQR peer's ``-K x_hat`` on the same observer; since the rule weights sum to one

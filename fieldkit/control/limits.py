@@ -13,8 +13,9 @@ can be read against them (``fieldkit study limits --actuator ideal``).
    ``-K/J``. It is stable only for ``K < J``, and then the held acceleration is
    ``(F + u) / J = F / (J (1 + K/J))``: **the inertial term can at most halve a mode's
    acceleration** (:func:`acc_feedback_bound`). :func:`acc_feedback_probe` finds the same
-   boundary on the full nonlinear plant, slightly above 1 (about 1.07-1.12 at 1 kHz), because
-   the strut and wheels take up part of each tick's command: beyond it the command
+   boundary on the full nonlinear plant, slightly above 1 (about 1.04-1.07 at 1 kHz; the
+   held linearised plant's eigenvalues put it at 1.11-1.15), because the strut and wheels
+   take up part of each tick's command: beyond it the command
    alternates in sign from tick to tick and grows until the run diverges (or the universe's
    edge holds it in a limit cycle at half the control rate).
 2. **The quadratic damper.** With the linear compensation ``gamma c_eq v`` the residual of
@@ -34,7 +35,7 @@ can be read against them (``fieldkit study limits --actuator ideal``).
 
 These are bounds of the paper's two-input structure. Its information is the larger bound on
 the ideal actuator: the 18-state LQR peer, which also estimates the wheels, the warp mode
-and the road, reaches J 0.342 on Table 4's roads against the two-input AFSA-BP&T-S's 0.760.
+and the road, reaches J 0.118 on Table 4's roads against the two-input AFSA-BP&T-S's 0.584.
 The shipped ideal-actuator controllers therefore carry the LQR peer's state feedback in
 their consequents (the full-state structure of
 :mod:`fieldkit.control.fuzzy_controller`); the studies below run whatever is shipped, so

@@ -16,18 +16,19 @@ Force limit (:func:`force_limit`). The ideal actuator is unlimited by definition
 never capped at the valve's 76 kN; what J costs in force, flow and power is reported
 beside every table (:mod:`fieldkit.control.studies`). Its tuned peers still carry a
 controller limit of their own, :data:`IDEAL_LIMIT_FACTOR` times the cylinder capacity
-``Ps*A2`` (305 kN on the paper preset), for one reason: the Eq. (8) roads start at a random
-height (up to 12 cm on the evaluation seeds) under a vehicle at rest at zero, and the
-unlimited LQR answered that start-up step with > 1 MN and drove the strut out of its
-stroke (diverged on seed 3 at t = 0.07 s). After the first second the limit is hardly
-touched (peaks ~300 kN, RMS ~60 kN on seed 0). Under the valve the peers saturate at
-``Ps*A2`` itself, which the valve cannot exceed anyway.
+``Ps*A2`` (305 kN on the paper preset), as a start-up guard: before the roads faded in
+(:data:`fieldkit.plant.road.FADE_IN_S`) they started at a random height (up to 12 cm on
+the evaluation seeds) under a vehicle at rest, and the unlimited LQR answered that step
+with > 1 MN and drove the strut out of its stroke (diverged on seed 3 at t = 0.07 s). The
+guard stays for roads made with ``fade_in_s=0`` and for recorded or foreign inputs. Under
+the valve the peers saturate at ``Ps*A2`` itself, which the valve cannot exceed anyway.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from dataclasses import asdict
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -224,8 +225,9 @@ def tune_skyhook(
         rejected (one road let the LQR search find gains on the edge of stability that
         diverged on an evaluation road).
     tuning
-        Observer noise model.
+        Observer noise model (default :func:`peer_tuning` of ``convention``).
     """
+    tuning = tuning if tuning is not None else peer_tuning(convention)
     names = ("c_sky_nspm", "c_pitch_nmsprad", "c_roll_nmsprad", "c_cancel_nspm")
     x0 = np.log10([30e3, 150e3, 50e3, 10e3])
     bounds = [(0.0, 6.0), (0.0, 7.0), (0.0, 7.0), (0.0, 5.0)]
@@ -262,6 +264,7 @@ def tune_lqr(
     equally); the roll weight is searched because J adds RMS values while the LQ cost adds
     squares. Parameters as :func:`tune_skyhook`.
     """
+    tuning = tuning if tuning is not None else peer_tuning(convention)
     names = ("r_force_pn2", "q_defl_pm2", "q_tyre_pm2", "w_roll")
     x0 = np.log10([1e-9, 1e2, 1e2, 1.0])  # inside the bounds below
     bounds = [(-12.0, -3.0), (-2.0, 6.0), (-2.0, 6.0), (-1.0, 2.0)]
@@ -308,18 +311,35 @@ def shipped_gains() -> dict[str, Any]:
     return doc
 
 
-def _tuned(name: str, actuator: str) -> dict[str, float]:
+def peer_tuning(convention: str) -> KalmanTuning:
+    """Observer of the tuned peers: designed for the class-D road of the training roads'
+    PSD ``convention``, the same observer as the fuzzy controllers'
+    (:func:`fieldkit.control.training.tuning.observer_for`).
+
+    The first shipping designed it for the ISO road while tuning and evaluating on the
+    doubled "paper" PSD: measured on Table 4's roads with the gains of then, J of Eq. (12)
+    ideal LQR 0.131 against 0.121 on the matched observer, skyhook 0.758 against 0.660
+    (valve: 2.501 / 2.498, 2.537 / 2.537)."""
+    return KalmanTuning(road_convention=convention)
+
+
+def _tuned(name: str, actuator: str) -> tuple[dict[str, float], KalmanTuning]:
     table = shipped_gains()["actuators"]
     if actuator not in table:
         raise unknown_name("actuator model", actuator, list(table))
-    return {k: float(v) for k, v in table[actuator][name]["params"].items()}
+    entry = table[actuator][name]
+    params = {k: float(v) for k, v in entry["params"].items()}
+    obs = entry.get("observer")  # files before it carried none: the default observer
+    tuning = KalmanTuning(**{**obs, "sensors": tuple(obs["sensors"])}) if obs else KalmanTuning()
+    return params, tuning
 
 
 def tuned_skyhook(plant: Any, actuator: str = "valve", **kwargs: Any) -> Skyhook:
-    """Skyhook with the shipped gains for ``actuator`` (:func:`shipped_gains`), saturated at
-    :func:`force_limit` unless ``f_max_n`` is given."""
+    """Skyhook with the shipped gains and observer for ``actuator`` (:func:`shipped_gains`),
+    saturated at :func:`force_limit` unless ``f_max_n`` is given."""
     kwargs.setdefault("f_max_n", force_limit(plant, actuator))
-    g = _tuned("skyhook", actuator)
+    g, tuning = _tuned("skyhook", actuator)
+    kwargs.setdefault("tuning", tuning)
     return Skyhook(
         plant, g["c_sky_nspm"], g["c_pitch_nmsprad"], g["c_roll_nmsprad"], g["c_cancel_nspm"],
         **kwargs,
@@ -327,10 +347,11 @@ def tuned_skyhook(plant: Any, actuator: str = "valve", **kwargs: Any) -> Skyhook
 
 
 def tuned_lqr(plant: Any, actuator: str = "valve", **kwargs: Any) -> Lqr:
-    """LQR with the shipped weights for ``actuator`` (:func:`shipped_gains`), saturated at
-    :func:`force_limit` unless ``f_max_n`` is given."""
+    """LQR with the shipped weights and observer for ``actuator`` (:func:`shipped_gains`),
+    saturated at :func:`force_limit` unless ``f_max_n`` is given."""
     kwargs.setdefault("f_max_n", force_limit(plant, actuator))
-    p = _tuned("lqr", actuator)
+    p, tuning = _tuned("lqr", actuator)
+    kwargs.setdefault("tuning", tuning)
     w = LqrWeights(
         w_acc=(1.0, 1.0, p["w_roll"]),
         q_defl_pm2=p["q_defl_pm2"],
@@ -367,6 +388,7 @@ def build_gains(
                 "j_passive_training": res.j_passive,
                 "improvement_pct": res.improvement_pct,
                 "training": res.training,
+                "observer": asdict(getattr(res.controller, "tuning", KalmanTuning())),
                 "f_max_n": force_limit(plant, actuator),
             }
             print(f"{name} {actuator}: {entry[name]['params']}, J {res.improvement_pct:+.1f} %")

@@ -227,12 +227,14 @@ COST_METRICS: tuple[tuple[str, str, str, float], ...] = (
 """Columns of :meth:`StudyResult.cost_table`: key of :data:`EFFORT_COLUMNS`, heading,
 display unit, factor from the SI value."""
 SETTLE_S = 2.0
-"""Start of the settled Table 4 window [s]. The Eq. (8) roads start at a random height (up
-to 12 cm on the evaluation seeds) under a vehicle at rest at zero, so the first second
-holds a start-up step that is no part of driving. The paper's 50 s RMS includes it (and
-the ``paper`` preset is calibrated on it); the settled RMS, from this time to the end, is
-shown beside it. Measured (ideal actuator, seeds 0-7): AFSA-BP&T-S roll RMS 0.085 rad/s^2
-over 50 s, 0.036 after 2 s; on seed 7 the start-up alone doubles it."""
+"""Start of the settled Table 4 window [s], the end of the roads' fade-in
+(:data:`fieldkit.plant.road.FADE_IN_S` at the front wheels).
+
+Before the fade-in, the Eq. (8) roads started at a random height (up to 12 cm on the
+evaluation seeds) under a vehicle at rest, and that start-up step dominated the ideal
+actuator's 50 s RMS (LQR heave 0.174 m/s^2 against 0.048 after 5 s). With the fade-in the
+50 s RMS is the driving itself; the settled RMS, from this time to the end, stays beside it
+as the check (the two agree to a few per cent)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -439,9 +441,9 @@ class StudyResult:
         ]
         if settled:
             notes.append(
-                f"improvement after {SETTLE_S:g} s: the RMS from t = {SETTLE_S:g} s on, past "
-                "the start-up from the road's random initial height under a vehicle at rest "
-                "(Table 4 itself is the paper's 50 s RMS)"
+                f"improvement after {SETTLE_S:g} s: the RMS from t = {SETTLE_S:g} s on, once "
+                "the road's roughness has faded in under the front wheels (Table 4 itself is "
+                "the paper's 50 s RMS; the two agree when no start-up transient is left)"
             )
         num = "3" if self.table == "table3" else "4"
         return ComparisonTable.build(

@@ -76,7 +76,7 @@ class HpsParams:
     accumulator_port_area_m2: float = 5.0e-5
     """A1d, accumulator port area [m^2]. Table 1 prints 0.05 m^2, larger than the cylinder;
     5e-5 m^2 (an 8 mm port) is read. Its term is < 1 % of the damping."""
-    orifice_area_m2: float = 22.31e-6
+    orifice_area_m2: float = 20.07e-6
     """Am1 + Am2, the flow area of the proportional and throttle valves in series with the
     rod chamber [m^2]. Unpublished; calibrated (see ``fieldkit.plant.calibrate``)."""
     reynolds_number: float = 2000.0
@@ -286,10 +286,10 @@ class SprayerParams:
     unsprung_mass_kg: float = 300.0
     """m_u, unsprung mass per wheel [kg]. Unpublished; 300 kg (not identifiable from the
     paper's data, any 200-400 kg fits; a sprayer wheel with hub motor and tyre)."""
-    pitch_inertia_kgm2: float = 14606.0
-    """J_p, pitch inertia about the CoM [kg m^2]. Unpublished; calibrated to Table 4."""
-    roll_inertia_kgm2: float = 26781.0
-    """J_r, roll inertia about the CoM [kg m^2]. Unpublished; calibrated to Table 4 (large
+    pitch_inertia_kgm2: float = 15299.0
+    """J_p, pitch inertia about the CoM [kg m^2]. Unpublished; calibrated to Tables 3-4."""
+    roll_inertia_kgm2: float = 28895.0
+    """J_r, roll inertia about the CoM [kg m^2]. Unpublished; calibrated to Tables 3-4 (large
     for the track because the boom spreads mass wide)."""
     tyre_stiffness_npm: float = 700000.0
     """k_t, tyre vertical stiffness [N/m] (Table 2)."""
@@ -455,20 +455,24 @@ class PlantParams:
 
 # --- presets -----------------------------------------------------------------------------
 # "paper": Tables 1, 2, 5 with the misprints corrected and the unpublished values
-# (Jp, Jr, orifice area; unsprung mass fixed at 300 kg) calibrated so that the mean of the
-# passive class-D 20 km/h runs (road convention "paper", independent left/right tracks,
-# 50 s, seeds 0-7) matches Table 4's passive row. Reproduce with
-#     python -c "from fieldkit.plant.calibrate import calibrate_paper_preset as c; print(c())"
-# (CLI: ``fieldkit calibrate``), which printed
-#     Jp = 14606 kg m^2, Jr = 26781 kg m^2, orifice area = 22.31 mm^2,
-#     RMS 1.471 / 1.534 / 0.430 (Table 4: 1.471 / 1.535 / 0.430)
-# Independent notes found 15 500 / 26 000 / 21.5 mm^2, within the 3-4 % scatter of one road.
+# (Jp, Jr, orifice area; unsprung mass fixed at 300 kg) fitted by least squares on the log
+# errors of the six passive figures the paper publishes: Table 4 (the mean of the passive
+# class-D 20 km/h runs, road convention "paper", independent left/right tracks, the
+# roughness faded in over the first 2 s, 50 s, seeds 0-7) and Table 3 (the obstacle's ptp
+# over the first 10 s). Reproduce with ``fieldkit calibrate``
+# (``fieldkit.plant.calibrate.calibrate_paper_preset``), which printed
+#     Jp = 15299 kg m^2, Jr = 28895 kg m^2, orifice area = 20.07 mm^2,
+#     RMS 1.490 / 1.518 / 0.392 (Table 4: 1.471 / 1.535 / 0.430; +1.3 / -1.1 / -8.7 %)
+#     ptp 7.575 / 4.551 / 2.220 (Table 3: 7.737 / 4.322 / 2.052; -2.1 / +5.3 / +8.2 %)
+# The two tables disagree on roll (see the calibrate module). The earlier fit to Table 4
+# alone, on roads that began with a step under the wheels, gave 14606 / 26781 / 22.31 mm^2;
+# independent notes found 15 500 / 26 000 / 21.5 mm^2.
 _PAPER = PlantParams(
-    hps=HpsParams(orifice_area_m2=22.31e-6),
-    sprayer=SprayerParams(pitch_inertia_kgm2=14606.0, roll_inertia_kgm2=26781.0),
+    hps=HpsParams(orifice_area_m2=20.07e-6),
+    sprayer=SprayerParams(pitch_inertia_kgm2=15299.0, roll_inertia_kgm2=28895.0),
     actuator=ActuatorParams(),
     name="paper",
-    description="paper Tables 1, 2, 5 (areas corrected), Jp/Jr/orifice fitted to Table 4",
+    description="paper Tables 1, 2, 5 (areas corrected), Jp/Jr/orifice fitted to Tables 3-4",
 )
 
 # "ordinary": a physically ordinary HPS sprayer of the same size, not fitted to anything:

@@ -66,6 +66,17 @@ __all__ = [
 
 CLASS_ROADS: tuple[str, ...] = tuple(f"class-{c.lower()}" for c in ISO8608_CLASSES)
 ROAD_NAMES: tuple[str, ...] = (*CLASS_ROADS, "obstacle", "obstacle-literal")
+FADE_IN_S = 2.0
+"""Default fade-in of the class roads [s of travel], the campaign's lead-in ramp too.
+
+The vehicle starts at rest in its static equilibrium on a flat road, and an Eq. (8) road
+is stationary from its first sample, so without a fade-in every run begins by dropping
+the wheels onto a step of the road's random height. On Table 4's roads that start-up made
+up most of the ideal-actuator RMS (LQR heave 0.174 m/s^2 over 50 s against 0.048 after
+5 s). The roughness therefore rises from zero along the road: a half-cosine window in
+space over ``speed * FADE_IN_S`` metres, starting where the front wheels stand at t = 0,
+so the front wheels see it over the first ``FADE_IN_S`` seconds and the rear wheels the
+same stretch of road a wheelbase later (one road, seen twice)."""
 """Valid road names for :func:`make_wheel_inputs` and the CLI."""
 
 
@@ -80,6 +91,7 @@ def make_wheel_inputs(
     wheelbase_m: float = 4.6,
     track_m: float = 1.9,
     left_right_coherence: float = 0.0,
+    fade_in_s: float = FADE_IN_S,
 ) -> WheelInputs:
     """Wheel inputs of one run at constant speed, by road name.
 
@@ -117,6 +129,10 @@ def make_wheel_inputs(
         default 0 (independent tracks) is what the paper-preset calibration assumes.
         Frequency-dependent coherence belongs to a spatial section
         (:class:`fieldkit.plant.road_section.RoadSection`).
+    fade_in_s
+        Class roads: the roughness rises from zero over ``speed * fade_in_s`` metres of
+        road ahead of the front wheels (:data:`FADE_IN_S`; 0: the stationary road from the
+        first sample, a step under a vehicle at rest). Obstacles start flat and ignore it.
 
     Raises
     ------
@@ -159,6 +175,14 @@ def make_wheel_inputs(
         m, frac = round(delay), 0.0
     rng = np.random.default_rng(seed)
     ext = eq8_tracks(cls.gd_n0_m3, v, n + m + 2, fs_hz, rng, convention=convention, rho=rho)
+    if not (np.isfinite(fade_in_s) and fade_in_s >= 0.0):
+        raise RoadError(f"road {name!r}: fade_in_s must be finite and >= 0 s, got {fade_in_s!r}")
+    if fade_in_s > 0.0:
+        # ext is the track in space, one sample per v/fs metres; sample m + 1 lies under
+        # the front wheels at t = 0. The window rises from there, so the rear wheels read
+        # the same faded road through their (interpolated) delay.
+        u = np.clip((np.arange(ext.shape[0]) - (m + 1)) / (fs_hz * fade_in_s), 0.0, 1.0)
+        ext = ext * (0.5 - 0.5 * np.cos(np.pi * u))[:, None]
     front = ext[m + 1 :]  # samples 0 .. n (n + 1 of them)
     # rear[k] = front(t_k - D dt) = ext at index k + 1 - frac; for frac == 0 that is
     # front[k - m] = ext[k + 1], bit for bit.
@@ -167,4 +191,6 @@ def make_wheel_inputs(
     qdot = np.diff(q_ext, axis=0) * fs_hz  # slope of the linear interpolant on [t_k, t_k+1]
     t = np.arange(n) / fs_hz
     desc = f"class-{cls.letter} {convention} seed={seed} v={v:.4g}m/s rho={rho:g}"
+    if fade_in_s > 0.0:
+        desc += f" fade={fade_in_s:g}s"
     return WheelInputs(t, q_ext[:n].copy(), qdot, np.full(n, v), desc, float(fs_hz))

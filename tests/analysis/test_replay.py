@@ -53,13 +53,15 @@ def test_replay_at_the_controller_rate_reproduces_the_loop(at_rate: Synthetic) -
     assert m["correlation"] > 0.999
     assert m["within_tolerance"] > 0.98
     assert abs(m["lag_s"]) < 1e-3
-    # the same rule base on the fixed universe, ts-fixed, replayed on the same record:
-    # 10.8 % RMS, r = 0.994, 72.7 % within 1 V: outside the bounds above. (bp-ts, the
-    # network trained by BP alone, replays within 2.3 %: both networks fit the same ideal
-    # expansion factors to 4.3 %, and this check cannot tell them apart.)
-    other = replay_open_loop(at_rate.run, "ts-fixed", PLANT).agreement().loc["mean"]
-    assert relative_error(other) > 0.05
-    assert other["within_tolerance"] < 0.9
+    # a controller of another family replayed on the same record, skyhook: 64 % RMS,
+    # r = 0.79, 14 % within 1 V, far outside the bounds above. The fuzzy siblings are not:
+    # bp-ts 2.6 %, ts-fixed 3.2 %, vu-ts 4.4 % (r > 0.999), since under the valve the
+    # expansion factors move the command little (J by 0.04 %, fieldkit study limits).
+    other = replay_open_loop(at_rate.run, "skyhook", PLANT).agreement().loc["mean"]
+    assert relative_error(other) > 0.3
+    assert other["within_tolerance"] < 0.5
+    sibling = replay_open_loop(at_rate.run, "ts-fixed", PLANT).agreement().loc["mean"]
+    assert relative_error(m) < relative_error(sibling) < 0.1
 
 
 def test_same_controller_agrees_without_noise(clean: Synthetic) -> None:
@@ -67,11 +69,11 @@ def test_same_controller_agrees_without_noise(clean: Synthetic) -> None:
     # at 200 Hz the replay misses what the record cannot carry: the fuzzy rules take the
     # measured accelerations directly, and under the retuned controller 2 % of their
     # power (4 % of the force command's) lies above the record's 100 Hz Nyquist frequency;
-    # linear interpolation back to the 1 kHz tick also damps 50-100 Hz. Measured 10.0 % RMS
-    # (1.30 V on 13.1 V), r = 0.995 (the test above shows the code itself is exact);
-    # a controller of another family is far outside (lqr 46 %, r = 0.90; skyhook 60 %,
-    # r = 0.80). bp-ts, vu-ts and ts-fixed (10-14 %, r > 0.99) are not separable at this
-    # rate: the expansion factors move J by about 1 % (fieldkit study limits).
+    # linear interpolation back to the 1 kHz tick also damps 50-100 Hz. Measured 9.8 % RMS
+    # (1.24 V on 12.6 V), r = 0.995 (the test above shows the code itself is exact);
+    # a controller of another family is far outside (lqr 47 %, r = 0.88; skyhook 64 %,
+    # r = 0.78). bp-ts and ts-fixed (9.8 %, r > 0.99) are not separable at this rate: the
+    # expansion factors move J by 0.04 % (fieldkit study limits).
     assert relative_error(m) < 0.22
     assert m["correlation"] > 0.98
     assert abs(m["lag_s"]) < 2e-3

@@ -25,7 +25,7 @@ Q = [f"q_{c}" for c in CORNERS]
 
 @pytest.fixture(scope="module")
 def passive() -> Synthetic:
-    return synthetic_run(PLANT, None, duration_s=16.0, seed=3)
+    return synthetic_run(PLANT, None, duration_s=18.0, seed=3)
 
 
 def test_pressure_path_matches_the_true_road(passive: Synthetic) -> None:
@@ -33,8 +33,9 @@ def test_pressure_path_matches_the_true_road(passive: Synthetic) -> None:
     assert rec.meta["force"] == "pressure"
     assert rec.band_hz == (0.4, 10.0)
     cmp = rec.compare(passive.truth[Q].to_numpy())
-    # measured on 20 s: 0.11-0.18 dB mean, <= 0.9 dB worst bin, r >= 0.995 (1 mm
-    # deflection noise, 0.05 m/s^2 accelerometer noise); margins for 16 s of data
+    # measured on 18 s (the first 2 s the roughness fades in): 0.12-0.17 dB mean, <= 1.0 dB
+    # worst bin, r >= 0.992 (1 mm deflection noise, 0.05 m/s^2 accelerometer noise); on
+    # 16 s one bin of one wheel reached 2.0 dB
     assert (cmp["psd_mean_abs_db"] < 0.5).all()
     assert (cmp["psd_max_abs_db"] < 2.0).all()
     assert (cmp["correlation"] > 0.98).all()

@@ -24,6 +24,7 @@ from fieldkit.control.linear import (
 from fieldkit.control.linear_tune import (
     eq12_cost,
     force_limit,
+    peer_tuning,
     shipped_gains,
     tune_skyhook,
     tuned_lqr,
@@ -255,3 +256,19 @@ def test_errors() -> None:
     b_bad = np.vstack([b, np.zeros((1, 1))])
     with pytest.raises(ControllerError, match="no stabilising solution"):
         lqr_gain(a_bad, b_bad, np.eye(5), np.eye(1))
+
+
+def test_shipped_peers_carry_the_observer_they_were_tuned_with() -> None:
+    """The peers' observer is designed for the training roads' PSD ("paper"), the same
+    observer as the fuzzy controllers', and the gains file records it."""
+    from fieldkit.control.training.tuning import observer_for
+
+    plant = get_preset("paper")
+    for actuator in ("ideal", "valve"):
+        for name in ("skyhook", "lqr"):
+            entry = shipped_gains()["actuators"][actuator][name]
+            assert entry["observer"]["road_convention"] == "paper"
+        lqr = tuned_lqr(plant, actuator)
+        assert lqr.tuning == peer_tuning("paper")
+        assert tuned_skyhook(plant, actuator).tuning == lqr.tuning
+        np.testing.assert_array_equal(lqr.observer_params, observer_for(plant, "paper"))

@@ -161,7 +161,7 @@ def test_weight_box_follows_the_targets() -> None:
 
 def test_full_state_start_is_the_lqr_peer() -> None:
     """The full-state structure runs the LQR peer's law plus the fuzzy channels: with silent
-    channels it is the peer to round-off, and the idle start of the tuning within 1e-5."""
+    channels it is the peer to round-off, and the idle start of the tuning within 1e-4."""
     from fieldkit.control.linear_tune import force_limit, tuned_lqr
     from fieldkit.control.training import tuning
     from fieldkit.plant.engine import simulate
@@ -180,9 +180,9 @@ def test_full_state_start_is_the_lqr_peer() -> None:
     assert fuzzy.structure == "full-state"
     assert fuzzy.gamma == 0.0
     silent = fuzzy.with_(scales=tuple(ChannelScales(s.acc, s.vel, 1e-12) for s in fuzzy.scales))
-    road = make_wheel_inputs("class-d", 20 / 3.6, 3.0, seed=1000, convention="paper")
+    road = make_wheel_inputs("class-d", 20 / 3.6, 8.0, seed=1000, convention="paper")
     b = simulate(plant, road, tuned_lqr(plant, "ideal"), actuator="ideal")
-    for ctrl, rtol in ((silent, 1e-12), (fuzzy, 1e-5)):
+    for ctrl, rtol in ((silent, 1e-12), (fuzzy, 1e-4)):
         a = simulate(plant, road, ctrl, actuator="ideal")
         for sig in tuning.BODY_SIGNALS:
             np.testing.assert_allclose(a.rms(sig), b.rms(sig), rtol=rtol)

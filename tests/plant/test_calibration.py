@@ -8,12 +8,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from fieldkit.errors import ParameterError
 from fieldkit.plant.calibrate import (
     TABLE3_PASSIVE,
     TABLE4_PASSIVE,
     calibrate_paper_preset,
     class_d_roads,
     mean_rms,
+    obstacle_ptp,
 )
 from fieldkit.plant.engine import simulate
 from fieldkit.plant.params import get_preset
@@ -59,11 +61,36 @@ def test_calibration_recovers_known_parameters() -> None:
     seeds = (1, 2)
     target = mean_rms(truth, class_d_roads(truth, seeds, duration_s=10.0))
     res = calibrate_paper_preset(
-        seeds=seeds, duration_s=10.0, start=PAPER, target=target, rel_tol=1e-4
-    )
+        seeds=seeds, duration_s=10.0, start=PAPER, target=target, rel_tol=1e-4,
+        tables=("table4",),
+    )  # fmt: skip
     assert res.fitted["pitch_inertia_kgm2"] == pytest.approx(18000.0, rel=0.01)
     assert res.fitted["roll_inertia_kgm2"] == pytest.approx(21000.0, rel=0.01)
     assert res.fitted["orifice_area_m2"] == pytest.approx(26e-6, rel=0.01)
     assert np.all(np.abs(res.relative_error) < 1e-4)
     assert "Jp =" in str(res)
     assert len(res.to_pandas()) == res.iterations + 1
+
+
+def test_joint_fit_recovers_known_parameters() -> None:
+    # the six figures made by a known plant (short runs): the least-squares fit from the
+    # shipped preset must return it, every figure met
+    truth = replace(
+        PAPER,
+        sprayer=replace(PAPER.sprayer, pitch_inertia_kgm2=17000.0, roll_inertia_kgm2=24000.0),
+        hps=replace(PAPER.hps, orifice_area_m2=24e-6),
+    )
+    seeds = (1, 2)
+    target = mean_rms(truth, class_d_roads(truth, seeds, duration_s=10.0))
+    res = calibrate_paper_preset(
+        seeds=seeds, duration_s=10.0, start=PAPER, target=target,
+        target_table3=obstacle_ptp(truth),
+    )  # fmt: skip
+    assert res.fitted["pitch_inertia_kgm2"] == pytest.approx(17000.0, rel=0.01)
+    assert res.fitted["roll_inertia_kgm2"] == pytest.approx(24000.0, rel=0.01)
+    assert res.fitted["orifice_area_m2"] == pytest.approx(24e-6, rel=0.01)
+    assert np.all(np.abs(res.relative_error) < 1e-3)
+    assert res.achieved_table3 == pytest.approx(obstacle_ptp(truth), rel=1e-3)
+    assert "obstacle ptp" in str(res)
+    with pytest.raises(ParameterError, match="tables"):
+        calibrate_paper_preset(seeds=seeds, duration_s=1.0, tables=("table3",))

@@ -128,11 +128,12 @@ def test_spatial_profile_independent_of_speed() -> None:
     """Eq. (8) scales with v so that the road is a property of space, not of speed.
 
     At the same spatial step v/fs the discrete process is the same (pole 2 pi n_c dx, gain
-    independent of v), so the same seed gives the same profile at 2 and 20 m/s.
+    independent of v), so the same seed gives the same profile at 2 and 20 m/s. (The
+    fade-in is set in seconds of travel, so it is off here.)
     """
     dx = 0.05
-    slow = make_wheel_inputs("class-d", 2.0, 500.0, fs_hz=2.0 / dx, seed=8)
-    fast = make_wheel_inputs("class-d", 20.0, 50.0, fs_hz=20.0 / dx, seed=8)
+    slow = make_wheel_inputs("class-d", 2.0, 500.0, fs_hz=2.0 / dx, seed=8, fade_in_s=0.0)
+    fast = make_wheel_inputs("class-d", 20.0, 50.0, fs_hz=20.0 / dx, seed=8, fade_in_s=0.0)
     np.testing.assert_allclose(fast.q_m[:, :2], slow.q_m[:, :2], rtol=0, atol=1e-12)
     assert fast.q_m.std() > 1e-3  # not trivially zero
 
@@ -178,6 +179,24 @@ def test_qdot_is_slope_of_the_interpolant() -> None:
     """qdot[k] = (q[k+1] - q[k]) * fs: the mean of Eq. (8)'s right-hand side over the step."""
     w = make_wheel_inputs("class-d", 5.0, 5.0, fs_hz=500.0, seed=5)
     np.testing.assert_allclose(w.qdot_mps[:-1], np.diff(w.q_m, axis=0) * 500.0, atol=1e-12)
+
+
+def test_fade_in_is_a_spatial_half_cosine_seen_by_both_axles() -> None:
+    """The roughness rises from zero: q = W(t / T) * (the stationary road) at the front
+    wheels, the rear wheels see the same faded road a wheelbase later, and past the fade
+    the road is the stationary one bit for bit."""
+    v, fs, fade = 5.0, 1000.0, 2.0
+    raw = make_wheel_inputs("class-d", v, 10.0, fs_hz=fs, seed=6, fade_in_s=0.0)
+    w = make_wheel_inputs("class-d", v, 10.0, fs_hz=fs, seed=6, fade_in_s=fade)
+    win = 0.5 - 0.5 * np.cos(np.pi * np.clip(w.t_s / fade, 0.0, 1.0))  # closed form
+    np.testing.assert_allclose(w.q_m[:, :2], raw.q_m[:, :2] * win[:, None], rtol=0, atol=1e-15)
+    m = round(4.6 * fs / v)  # 920 samples
+    assert np.all(w.q_m[:m, 2:] == 0.0)  # the rear wheels stand on flat road until then
+    assert np.array_equal(w.q_m[m:, 2:], w.q_m[:-m, :2])
+    late = w.t_s >= fade + 4.6 / v
+    assert np.array_equal(w.q_m[late], raw.q_m[late])
+    assert w.q_m[0].tolist() == [0.0, 0.0, 0.0, 0.0]
+    assert "fade=2s" in w.road
 
 
 def test_determinism_same_seed_same_bytes() -> None:

@@ -9,7 +9,7 @@ keep the one with the lower training J; tune its classic variable universe
 When the full-state structure wins, the paper's two-input form is shipped beside it as
 ``afsa-bp-ts-2in`` (same pipeline), so the tables can show what the structure is worth.
 Measured at the last build (training J of ts-fixed, ``provenance["structure_j"]``): ideal
-actuator two-input 0.575, full-state 0.071; valve two-input 2.461, full-state 2.471: the
+actuator two-input 0.516, full-state 0.061; valve two-input 2.326, full-state 2.340: the
 ideal defaults are full-state, the valve defaults two-input. Reproduce with::
 
     python -m fieldkit.control.training --build-defaults --actuator ideal --seed 0

@@ -85,9 +85,11 @@ class TuningSetup:
     duration_s
         Length of each tuning run [s].
     seeds
-        Road seeds (training seeds only).
+        Road seeds (training seeds only): the two roads the linear peers are tuned on
+        (:mod:`fieldkit.control.linear_tune`). With one road the full-state tuning beat the
+        LQR peer there and lost to it on Table 4's roads (J 0.146 against 0.131).
     convention
-        Road PSD convention (``"paper"`` reproduces Table 4's passive row).
+        Road PSD convention (``"paper"``, the one the paper preset is calibrated on).
     rate_hz
         Control rate of the tuned controllers [Hz] (the plant runs at 1 kHz).
     structure
@@ -100,7 +102,7 @@ class TuningSetup:
     road: str = "class-d"
     speed_mps: float = 20.0 / 3.6
     duration_s: float = 20.0
-    seeds: tuple[int, ...] = (1000,)
+    seeds: tuple[int, ...] = (1000, 1001)
     convention: str = "paper"
     rate_hz: float = CONTROL_RATE_HZ
     structure: str = "two-input"
@@ -145,10 +147,10 @@ def structure_base(plant: Any, setup: TuningSetup) -> tuple[np.ndarray, np.ndarr
 
     Two-input: the accelerometer/gyro observer (:func:`observer_for`), no state term.
     Full-state: the shipped LQR peer for ``setup.actuator``
-    (:func:`fieldkit.control.linear_tune.tuned_lqr`): its observer (which also reads the
-    displacement sensors: the full state needs the deflections and the road, and the
-    accelerometer/gyro observer alone made the LQR gain diverge, J 18 against 0.12 on the
-    training road) and its gain ``K`` (4, 18).
+    (:func:`fieldkit.control.linear_tune.tuned_lqr`): its observer, which since the peers'
+    observer is designed for the training roads' PSD
+    (:func:`fieldkit.control.linear_tune.peer_tuning`) is the two-input one, and its gain
+    ``K`` (4, 18) on the full estimate (body, wheels, their rates, the four road heights).
     """
     if setup.structure == "two-input":
         return observer_for(plant, setup.convention, setup.rate_hz), None
@@ -206,7 +208,7 @@ def controller_from_vector(
 IDLE_CHANNEL: tuple[float, float] = (1e-6, 1.0)
 """``(K/J, skyhook gain [N s/m or N m s/rad])`` of an idle channel: the start of the
 full-state search: its forces are negligible (the body accelerations are the LQR peer's
-to within 1e-5 relative, tested), so the search starts from that peer."""
+to within 1e-4 relative, tested), so the search starts from that peer."""
 
 
 def start_vector(actuator: str, structure: str = "two-input", plant: Any = None) -> np.ndarray:
