@@ -70,6 +70,7 @@ def _cmd_road(args: argparse.Namespace) -> int:
         convention=args.convention,
         preset=args.preset,
         fs_hz=args.fs,
+        fade_in_s=args.fade_in,
     )
     from fieldkit.simulation import write_parquet_atomic
 
@@ -562,6 +563,11 @@ def _add_road(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--convention", choices=("iso", "paper"), default="iso")
     p.add_argument("--preset", default="paper", help="plant preset for the wheelbase/track")
     p.add_argument("--fs", type=_positive(float), default=1000.0, help="sample rate [Hz]")
+    p.add_argument(
+        "--fade-in", type=float, default=None, metavar="S",
+        help="fade-in of the roughness [s of travel] (default 2, as in every simulation; "
+        "0: the stationary road from the first sample)",
+    )  # fmt: skip
     p.add_argument("--out", required=True, metavar="FILE.parquet")
     p.set_defaults(handler=_cmd_road)
 

@@ -195,10 +195,13 @@ def road_profile(
     convention: str = "iso",
     preset: str = "paper",
     fs_hz: float = 1000.0,
+    fade_in_s: float | None = None,
 ) -> pd.DataFrame:
-    """The four wheel input profiles of an ISO 8608 class road (``t``, ``q_fl`` .. [m])."""
+    """The four wheel input profiles of an ISO 8608 class road (``t``, ``q_fl`` .. [m]);
+    ``fade_in_s`` [s] the fade-in of the roughness (None: the simulations' default,
+    :data:`fieldkit.plant.road.FADE_IN_S`; 0: the stationary road from the first sample)."""
     from fieldkit.plant.params import get_preset
-    from fieldkit.plant.road import make_wheel_inputs
+    from fieldkit.plant.road import FADE_IN_S, make_wheel_inputs
 
     letter = road_class.strip().upper()
     if len(letter) != 1 or letter not in "ABCDEFGH":
@@ -215,5 +218,6 @@ def road_profile(
         convention=convention,
         wheelbase_m=plant.sprayer.wheelbase_m,
         track_m=plant.sprayer.track_m,
+        fade_in_s=FADE_IN_S if fade_in_s is None else fade_in_s,
     )
     return inputs.to_pandas()

@@ -54,6 +54,14 @@ def test_road_writes_the_wheel_inputs(tmp_path: Path) -> None:
     assert list(table.columns) == ["t", "q_fl", "q_fr", "q_rl", "q_rr"]
     ref = make_wheel_inputs("class-d", 20 / 3.6, 4.0, seed=5, convention="iso")
     np.testing.assert_array_equal(table[["q_fl", "q_fr", "q_rl", "q_rr"]].to_numpy(), ref.q_m)
+    assert not table.iloc[0, 1:].any()  # the roughness fades in from zero
+    raw = tmp_path / "raw.parquet"
+    assert main(["road", "--class", "D", "--speed", "20", "--duration", "4", "--seed", "5",
+                 "--fade-in", "0", "--out", str(raw)]) == 0  # fmt: skip
+    stationary = make_wheel_inputs("class-d", 20 / 3.6, 4.0, seed=5, fade_in_s=0.0)
+    np.testing.assert_array_equal(
+        pd.read_parquet(raw)[["q_fl", "q_fr", "q_rl", "q_rr"]].to_numpy(), stationary.q_m
+    )
 
 
 def test_a_bad_name_is_one_line_and_exit_2() -> None:

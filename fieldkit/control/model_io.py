@@ -11,6 +11,11 @@ File layout (``format = "fieldkit-controller"``, ``format_version = 1``)::
                      "final_error_rate": 3.2, "error_rate_definition": "..."}
     }
 
+Version 2 is version 1 plus ``"state_gain"`` (the full-state consequent, a 4 x n list):
+files that carry one are written as version 2, so that a fieldkit reading only version 1
+refuses them instead of running the controller without its state term; files without one
+stay version 1. This fieldkit reads both.
+
 ``final_error_rate`` is in percent (definition in
 :mod:`fieldkit.control.training.target`). Floats are written with ``repr`` precision, so
 ``load(save(m))`` reproduces the kernel parameter vector bit for bit.
@@ -32,7 +37,9 @@ from fieldkit.control.fuzzy_controller import ChannelScales, FuzzyController
 from fieldkit.errors import ControllerError, FieldkitError
 
 FORMAT = "fieldkit-controller"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""Newest file version written (only when the controller has a state gain)."""
+READABLE_VERSIONS: tuple[int, ...] = (1, 2)
 
 
 def controller_to_dict(
@@ -45,7 +52,7 @@ def controller_to_dict(
     prov = {"fieldkit_version": __version__, **(provenance or {})}
     return {
         "format": FORMAT,
-        "format_version": FORMAT_VERSION,
+        "format_version": 1 if controller.state_gain is None else FORMAT_VERSION,
         "controller": body,
         "provenance": prov,
     }
@@ -57,10 +64,11 @@ def controller_from_dict(doc: dict[str, Any], source: str = "<dict>") -> FuzzyCo
         raise ControllerError(
             f"{source}: not a fieldkit controller file (format {doc.get('format')!r})"
         )
-    if doc.get("format_version") != FORMAT_VERSION:
+    if doc.get("format_version") not in READABLE_VERSIONS:
         raise ControllerError(
             f"{source}: controller file version {doc.get('format_version')!r} is not supported "
-            f"(this fieldkit reads version {FORMAT_VERSION}); retrain with this version"
+            f"(this fieldkit reads versions {', '.join(map(str, READABLE_VERSIONS))}); retrain "
+            "with this version"
         )
     try:
         c = doc["controller"]

@@ -147,3 +147,20 @@ def test_save_is_atomic_and_leaves_no_temporary(tmp_path: Path) -> None:
         model_io.save(c, blocker / "m.json")  # parent is a file
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "m.json"]
+
+
+def test_file_version_follows_the_state_gain(tmp_path: Path) -> None:
+    # a file with the full-state term is version 2, so a version-1 reader refuses it rather
+    # than running the controller without that term; the two-input form stays version 1
+    full = model_io.load(default_path("afsa-bp-ts", "ideal"))
+    two = model_io.load(default_path("afsa-bp-ts", "valve"))
+    assert model_io.controller_to_dict(full)["format_version"] == 2
+    assert model_io.controller_to_dict(two)["format_version"] == 1
+    for path, ctrl in ((default_path("afsa-bp-ts", "ideal"), full),
+                       (default_path("afsa-bp-ts", "valve"), two)):  # fmt: skip
+        shipped = json.loads(path.read_text())["format_version"]
+        assert shipped == model_io.controller_to_dict(ctrl)["format_version"]
+    doc = model_io.controller_to_dict(full)
+    doc["format_version"] = 3
+    with pytest.raises(ControllerError, match="version 3 is not supported"):
+        model_io.controller_from_dict(doc, "x.json")
