@@ -9,8 +9,9 @@ keep the one with the lower training J; tune its classic variable universe
 When the full-state structure wins, the paper's two-input form is shipped beside it as
 ``afsa-bp-ts-2in`` (same pipeline), so the tables can show what the structure is worth.
 Measured at the last build (training J of ts-fixed, ``provenance["structure_j"]``): ideal
-actuator two-input 0.516, full-state 0.061; valve two-input 2.326, full-state 2.340: the
-ideal defaults are full-state, the valve defaults two-input. Reproduce with::
+actuator two-input 0.533, full-state 0.0588; valve two-input 2.43424, full-state 2.43431:
+the ideal defaults are full-state, the valve defaults two-input (under the valve the two
+structures tie: the valve, not the information, bounds them). Reproduce with::
 
     python -m fieldkit.control.training --build-defaults --actuator ideal --seed 0
     python -m fieldkit.control.training --build-defaults --actuator valve --seed 0
