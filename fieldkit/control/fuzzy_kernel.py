@@ -27,9 +27,9 @@ from fieldkit.control.observer_kernel import (
     OBS_BODY_RATE,
     OBS_DEFL_RATE,
     OBS_VS,
-    OBS_X,
     observer_set_input,
     observer_step,
+    subtract_state_feedback,
 )
 from fieldkit.plant.signals import (
     D_ALPHA1,
@@ -160,15 +160,8 @@ def fuzzy_step(
             if i == log_ch:
                 x1_log, x2_log = x1, x2
     k_at = int(p[P_STATE_K])
-    if k_at > 0:
-        # the rule-independent full-state term of the consequents, u -= K x_hat
-        n = int(obs[0])
-        for i in range(4):
-            acc = 0.0
-            row = k_at + i * n
-            for j in range(n):
-                acc += p[row + j] * s[OBS_X + j]
-            u[i] -= acc
+    if k_at > 0:  # the rule-independent full-state term of the consequents
+        subtract_state_feedback(p, k_at, int(obs[0]), s, 0, u)
     gamma = p[P_GAMMA]
     if gamma != 0.0:
         for i in range(4):

@@ -54,11 +54,8 @@ def lqr_step(p: np.ndarray, s: np.ndarray, y: np.ndarray, u: np.ndarray, d: np.n
     po = p[LQ_K + 4 * n :]
     ok.observer_step(po, s, 0, y)
     for i in range(4):
-        acc = 0.0
-        row = LQ_K + i * n
-        for j in range(n):
-            acc -= p[row + j] * s[ok.OBS_X + j]
-        u[i] = acc
+        u[i] = 0.0
+    ok.subtract_state_feedback(p, LQ_K, n, s, 0, u)
     _saturate(u, p[LQ_F_MAX])
     ok.observer_set_input(s, 0, u)
     d[3] = 1.0

@@ -206,6 +206,22 @@ def observer_set_input(s: np.ndarray, s_offset: int, u: np.ndarray) -> None:
         s[s_offset + OBS_U + i] = u[i]
 
 
+@njit(cache=True)
+def subtract_state_feedback(
+    p: np.ndarray, at: int, n: int, s: np.ndarray, s_offset: int, u: np.ndarray
+) -> None:
+    """``u -= K x_hat`` for the four corners: ``K`` (4, n) row-major in ``p`` from index
+    ``at`` [N per state unit], ``x_hat`` the observer's estimate in the slice at
+    ``s_offset`` (the LQR peer's law, and the full-state term of the fuzzy consequents)."""
+    x0 = s_offset + OBS_X
+    for i in range(N_U):
+        acc = 0.0
+        row = at + i * n
+        for j in range(n):
+            acc += p[row + j] * s[x0 + j]
+        u[i] -= acc
+
+
 @njit(cache=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
 def observer_step(p: np.ndarray, s: np.ndarray, s_offset: int, y: np.ndarray) -> None:
     """Advance the steady-state observer by one tick (see the module docstring).

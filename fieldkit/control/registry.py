@@ -23,7 +23,6 @@ from typing import Any
 
 from fieldkit.control import model_io
 from fieldkit.control.base import Controller, Passive
-from fieldkit.control.fuzzy_controller import FuzzyController
 from fieldkit.errors import ControllerError, unknown_name
 
 FUZZY_DEFAULTS: tuple[str, ...] = ("ts-fixed", "vu-ts", "bp-ts", "afsa-bp-ts")
@@ -69,28 +68,35 @@ def get_controller(name: str, *, actuator: str = "valve", plant: Any = None) -> 
         raise unknown_name("actuator", actuator, ACTUATORS)
     if name == "passive":
         return Passive()
-    if name == TWO_INPUT:
-        if default_path(name, actuator).exists():
-            return _shipped(name, actuator)
-        default = _shipped("afsa-bp-ts", actuator)
-        if default.state_gain is not None:
-            _shipped(name, actuator)  # raises: the two-input file is missing
-        return default.with_(label=name)
-    if name in FUZZY_DEFAULTS:
-        return _shipped(name, actuator)
+    if name in (*FUZZY_DEFAULTS, TWO_INPUT):
+        ctrl = model_io.load(shipped_path(name, actuator))
+        return ctrl if ctrl.name == name else ctrl.with_(label=name)
     if name in LINEAR:
         return _linear(name, actuator, plant)
     raise unknown_name("controller", name, [*NAMES, "<file>.json"])
 
 
-def _shipped(name: str, actuator: str) -> FuzzyController:
+def shipped_path(name: str, actuator: str) -> Path:
+    """The model file behind a shipped fuzzy name: ``<name>_<actuator>.json``, and for
+    ``afsa-bp-ts-2in`` the default ``afsa-bp-ts`` file where that default is itself the
+    two-input form.
+
+    Raises
+    ------
+    ControllerError
+        The file is missing (the message says how to rebuild it).
+    """
     path = default_path(name, actuator)
+    if name == TWO_INPUT and not path.exists():
+        default = default_path("afsa-bp-ts", actuator)
+        if default.exists() and model_io.load(default).state_gain is None:
+            return default
     if not path.exists():
         raise ControllerError(
             f"shipped controller {name!r} for actuator {actuator!r} is missing ({path}); "
             "rebuild with `python -m fieldkit.control.training --build-defaults`"
         )
-    return model_io.load(path)
+    return path
 
 
 def _linear(name: str, actuator: str, plant: Any) -> Controller:

@@ -170,16 +170,13 @@ def fig8_data(actuator: str = "ideal", model: str = "afsa-bp-ts-2in") -> Trainin
     carry no information about the expansion factors.
     """
     from fieldkit.control import model_io
-    from fieldkit.control.registry import ACTUATORS, TWO_INPUT, default_path
+    from fieldkit.control.registry import ACTUATORS, shipped_path
     from fieldkit.control.training.tuning import make_training_data, setup_from_dict
     from fieldkit.errors import unknown_name
 
     if actuator not in ACTUATORS:
         raise unknown_name("actuator", actuator, ACTUATORS)
-    path = default_path(model, actuator)
-    if model == TWO_INPUT and not path.exists():
-        path = default_path("afsa-bp-ts", actuator)  # the default is the two-input form
-    ctrl, prov = model_io.load_with_provenance(path)
+    ctrl, prov = model_io.load_with_provenance(shipped_path(model, actuator))
     return make_training_data(setup_from_dict(prov["tuning"]), ctrl)
 
 

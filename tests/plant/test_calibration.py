@@ -18,10 +18,19 @@ from fieldkit.plant.calibrate import (
     obstacle_ptp,
 )
 from fieldkit.plant.engine import simulate
-from fieldkit.plant.params import get_preset
+from fieldkit.plant.params import PlantParams, get_preset
 from fieldkit.plant.road_obstacle import table3_inputs
 
 PAPER = get_preset("paper")
+
+
+def _known_plant(jp_kgm2: float, jr_kgm2: float, orifice_m2: float) -> PlantParams:
+    """The paper preset with the three calibrated parameters set to known values."""
+    return replace(
+        PAPER,
+        sprayer=replace(PAPER.sprayer, pitch_inertia_kgm2=jp_kgm2, roll_inertia_kgm2=jr_kgm2),
+        hps=replace(PAPER.hps, orifice_area_m2=orifice_m2),
+    )
 
 
 def test_table4_passive_row_on_fresh_seeds() -> None:
@@ -53,11 +62,7 @@ def test_literal_obstacle_is_far_below_table3() -> None:
 def test_calibration_recovers_known_parameters() -> None:
     # targets made by a known plant on short runs; start 15-25 % away; the fit must return
     # the known values (the objective is smooth: common random numbers)
-    truth = replace(
-        PAPER,
-        sprayer=replace(PAPER.sprayer, pitch_inertia_kgm2=18000.0, roll_inertia_kgm2=21000.0),
-        hps=replace(PAPER.hps, orifice_area_m2=26e-6),
-    )
+    truth = _known_plant(18000.0, 21000.0, 26e-6)
     seeds = (1, 2)
     target = mean_rms(truth, class_d_roads(truth, seeds, duration_s=10.0))
     res = calibrate_paper_preset(
@@ -75,11 +80,7 @@ def test_calibration_recovers_known_parameters() -> None:
 def test_joint_fit_recovers_known_parameters() -> None:
     # the six figures made by a known plant (short runs): the least-squares fit from the
     # shipped preset must return it, every figure met
-    truth = replace(
-        PAPER,
-        sprayer=replace(PAPER.sprayer, pitch_inertia_kgm2=17000.0, roll_inertia_kgm2=24000.0),
-        hps=replace(PAPER.hps, orifice_area_m2=24e-6),
-    )
+    truth = _known_plant(17000.0, 24000.0, 24e-6)
     seeds = (1, 2)
     target = mean_rms(truth, class_d_roads(truth, seeds, duration_s=10.0))
     res = calibrate_paper_preset(

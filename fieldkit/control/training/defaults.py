@@ -29,6 +29,7 @@ from typing import Any
 
 from fieldkit.control import model_io
 from fieldkit.control.fuzzy_controller import FuzzyController
+from fieldkit.control.registry import TWO_INPUT
 from fieldkit.control.training.hybrid import TrainHyper, TrainingResult, train
 from fieldkit.control.training.target import ERROR_RATE_DEFINITION, TrainingData
 from fieldkit.control.training.tuning import (
@@ -38,9 +39,6 @@ from fieldkit.control.training.tuning import (
     tune_alpha,
     tune_fuzzy,
 )
-
-TWO_INPUT_SUFFIX = "-2in"
-"""Suffix of the paper's two-input controller shipped beside full-state defaults."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,14 +76,10 @@ def tune_pipeline(
         fixed = tuned[structure]
     setup = TuningSetup(actuator=actuator, structure=structure)
     ctrl, j_fixed = fixed if fixed is not None else tune_fuzzy(setup)
-    return _finish(setup, ctrl, j_fixed)
-
-
-def _finish(setup: TuningSetup, fixed: FuzzyController, j_fixed: float) -> Pipeline:
-    alpha, j_vu = tune_alpha(setup, fixed)
-    vu = fixed.with_(universe="classic", alpha=alpha, label="vu-ts")
+    alpha, j_vu = tune_alpha(setup, ctrl)
+    vu = ctrl.with_(universe="classic", alpha=alpha, label="vu-ts")
     data = make_training_data(setup, vu)
-    return Pipeline(setup, fixed, j_fixed, vu, j_vu, data)
+    return Pipeline(setup, ctrl, j_fixed, vu, j_vu, data)
 
 
 def fnn_controller(pipe: Pipeline, result: TrainingResult, label: str) -> FuzzyController:
@@ -141,13 +135,12 @@ def build_defaults(
         ctrl = fnn_controller(pipe, res, name)
         path = out / f"{name}_{actuator}.json"
         paths[name] = model_io.save(ctrl, path, provenance(pipe, res, structure_j))
-    stale = out / f"afsa-bp-ts{TWO_INPUT_SUFFIX}_{actuator}.json"
+    two_input = out / f"{TWO_INPUT}_{actuator}.json"
     if best == "two-input":
-        stale.unlink(missing_ok=True)  # the default is the two-input form itself
+        two_input.unlink(missing_ok=True)  # the default is the two-input form itself
     else:
         pipe2 = tune_pipeline(actuator, "two-input", tuned["two-input"])
         res = train("afsa-bp", seed, pipe2.data, hyper)
-        name = f"afsa-bp-ts{TWO_INPUT_SUFFIX}"
-        ctrl = fnn_controller(pipe2, res, name)
-        paths[name] = model_io.save(ctrl, stale, provenance(pipe2, res, structure_j))
+        ctrl = fnn_controller(pipe2, res, TWO_INPUT)
+        paths[TWO_INPUT] = model_io.save(ctrl, two_input, provenance(pipe2, res, structure_j))
     return paths
