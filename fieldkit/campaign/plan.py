@@ -18,13 +18,12 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as dt
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from fieldkit._schema import load_toml, suggestion
 from fieldkit.campaign.tomlio import build, fail, table_lines, toml_value
 from fieldkit.errors import ParameterError
 
@@ -40,6 +39,8 @@ DEFAULT_PLAN_NAME = "paper-field"
 """Name of the shipped default plan (``fieldkit/data/campaigns/<name>.toml``)."""
 KMH = 1.0 / 3.6
 """One km/h in m/s."""
+PLAN_MAX_BYTES = 1024**2
+"""Largest ``campaign.toml`` read [bytes]; a plan is a few kilobytes."""
 
 
 @dataclass(frozen=True)
@@ -306,12 +307,13 @@ def plan_from_dict(data: Mapping[str, Any], *, source: str = "<plan>") -> Campai
         out of range, unknown controller, preset, sensor set or actuator, a fault on a run
         that is not planned, a section too short for the runs.
     """
-    unknown = sorted(set(data) - set(_TABLES) - {"faults"})
+    valid = [*_TABLES, "faults"]
+    unknown = [name for name in data if name not in valid]
     if unknown:
         raise fail(
             source,
             f"table [{unknown[0]}]",
-            f"is unknown; valid tables: {', '.join([*_TABLES, 'faults'])}",
+            f"is unknown{suggestion(unknown[0], valid)}; valid tables: {', '.join(valid)}",
         )
     kwargs: dict[str, Any] = {
         name: build(cls, data[name], source, name) for name, cls in _TABLES.items() if name in data
@@ -337,20 +339,15 @@ def load_plan(path: str | Path) -> CampaignPlan:
         file, the table and the key).
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ParameterError(f"{p}: cannot read the campaign plan: {err}") from err
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ParameterError(f"{p}: not valid TOML: {err}") from err
+    data = load_toml(p, what="campaign plan", error=ParameterError, max_bytes=PLAN_MAX_BYTES)
     return plan_from_dict(data, source=str(p))
 
 
 def default_plan_path(name: str = DEFAULT_PLAN_NAME) -> Path:
     """Path of a plan shipped in ``fieldkit/data/campaigns``."""
-    return Path(str(resources.files("fieldkit") / "data" / "campaigns" / f"{name}.toml"))
+    from fieldkit._data import data_path
+
+    return data_path("campaigns", f"{name}.toml")
 
 
 def default_plan() -> CampaignPlan:

@@ -1,17 +1,19 @@
 """Reading and writing the TOML of a plan: typed tables in, typed dataclasses out.
 
 Generic over the frozen dataclasses of :mod:`fieldkit.campaign.plan`: each field's type
-hint says what a TOML value must be; every error names the file, the table and the key.
+hint says what a TOML value must be; every error names the file, the table and the key, and
+an unknown key comes with the nearest valid one (the checks live in :mod:`fieldkit._schema`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import datetime as dt
-import math
 import typing
+from collections.abc import Callable
 from typing import Any
 
+from fieldkit import _schema
 from fieldkit.errors import ParameterError
 
 
@@ -19,26 +21,25 @@ def fail(source: str, where: str, what: str) -> ParameterError:
     return ParameterError(f"{source}: {where} {what}")
 
 
+def _error(source: str) -> Callable[[str], ParameterError]:
+    def error(message: str) -> ParameterError:
+        return ParameterError(f"{source}: {message}")
+
+    return error
+
+
 def coerce(source: str, where: str, hint: Any, value: Any) -> Any:
     """Check one TOML value against a field's type hint; ints are accepted for floats."""
+    error = _error(source)
     if hint is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise fail(source, where, f"must be a number, got {value!r}")
-        if not math.isfinite(float(value)):
-            raise fail(source, where, f"must be finite, got {value!r}")
-        return float(value)
+        return _schema.as_float(value, where=where, error=error)
     if hint is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise fail(source, where, f"must be an integer, got {value!r}")
-        return value
+        lo = -_schema.INT64_MAX - 1
+        return _schema.as_int(value, where=where, error=error, lo=lo, hi=_schema.INT64_MAX)
     if hint is str:
-        if not isinstance(value, str):
-            raise fail(source, where, f"must be a string, got {value!r}")
-        return value
+        return _schema.as_str(value, where=where, error=error)
     if hint is bool:
-        if not isinstance(value, bool):
-            raise fail(source, where, f"must be true or false, got {value!r}")
-        return value
+        return _schema.as_bool(value, where=where, error=error)
     if hint is dt.datetime:
         if not isinstance(value, dt.datetime) or value.tzinfo is None:
             raise fail(
@@ -48,22 +49,17 @@ def coerce(source: str, where: str, hint: Any, value: Any) -> Any:
             )
         return value
     if typing.get_origin(hint) is tuple:
-        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-            raise fail(source, where, f"must be a list of strings, got {value!r}")
-        return tuple(value)
+        return _schema.as_str_list(value, where=where, error=error)
     raise fail(source, where, f"has an unsupported type {hint!r}")  # pragma: no cover
 
 
 def build(cls: type, table: Any, source: str, where: str) -> Any:
-    if not isinstance(table, dict):
-        raise fail(source, f"[{where}]", f"must be a table, got {table!r}")
+    """The dataclass ``cls`` from a TOML table: unknown keys and wrong types are errors."""
+    error = _error(source)
+    _schema.as_table(table, where=f"[{where}]", error=error)
     hints = typing.get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls) if f.name != "source"]
-    unknown = sorted(set(table) - set(names))
-    if unknown:
-        raise fail(
-            source, f"[{where}]", f"has unknown key {unknown[0]!r}; valid keys: {', '.join(names)}"
-        )
+    _schema.check_keys(table, names, where=f"[{where}]", error=error)
     kwargs: dict[str, Any] = {}
     for name in names:
         if name not in table:

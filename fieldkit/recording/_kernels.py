@@ -13,6 +13,8 @@ from numpy.typing import NDArray
 
 OP_MESSAGE = 0x05
 """MCAP opcode of a Message record."""
+OP_INVALID = 0x00
+"""The opcode MCAP reserves as invalid: a run of zero bytes is damage, not records."""
 MESSAGE_PREFIX = 22
 """Bytes of a Message record body before its data: channel id (u16), sequence (u32),
 log time (u64), publish time (u64)."""
@@ -48,14 +50,17 @@ def scan_records(
         For Message records, else -1 / 0 / 0.
     end
         Offset where the last complete record ends; ``< len(buf)`` when the stream is cut
-        mid-record (a truncated chunk) or a length field is corrupt.
+        mid-record (a truncated chunk), a length field runs past the buffer, or a record
+        has the invalid opcode 0x00.
     """
     n = buf.shape[0]
     count = 0
     pos = 0
-    while pos + 9 <= n:
-        length = _u64(buf, pos + 1)
-        if length < 0 or pos + 9 + length > n:
+    # Every length is compared with the bytes left (never ``pos + length``, which a
+    # length near 2**63 overflows) before it moves ``pos``.
+    while n - pos >= 9:
+        length = _u64(buf, pos + 1)  # >= 2**63 reads as negative
+        if length < 0 or length > n - pos - 9 or buf[pos] == OP_INVALID:
             break
         count += 1
         pos += 9 + length

@@ -144,6 +144,12 @@ class _Planner:
 
     def _elements(self, name: str, sub: tuple[Any, Any], count: int, is_array: bool) -> None:
         kind, spec = sub
+        # every element takes at least one byte: a count beyond the bytes left is damage
+        # (and would otherwise plan billions of elements)
+        if count > len(self.data) - self.pos:
+            raise ValueError(
+                f"{name}: {count} elements declared, {len(self.data) - self.pos} bytes left"
+            )
         if kind == Nodetype.BASE and spec[0] in ("string", "wstring"):
             self.strings[name] = tuple(self._string() for _ in range(count))
         elif kind == Nodetype.BASE:

@@ -37,7 +37,6 @@ becomes the body's: ``q_world_body = q_world_imu * conj(q_body_imu)``.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -45,15 +44,35 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fieldkit import _schema
+from fieldkit._files import read_bounded_bytes
+from fieldkit._schema import Error, load_toml
 from fieldkit.errors import FieldkitError, RecordingError
 from fieldkit.recording import schemas
-from fieldkit.recording.csv import read_table
+from fieldkit.recording.csv import numbers, read_table
+from fieldkit.recording.messages import FIELD_MAP
 from fieldkit.recording.model import AnalogStream, MessageStream, Recording, Stream
 from fieldkit.sensors.calibration import Calibration
 from fieldkit.sensors.imu import quat_from_rpy, quat_multiply
 
 TIME_BASES = ("header", "log")
 _TIME_UNITS = {"s": 1e9, "ms": 1e6, "us": 1e3, "ns": 1.0}
+_KEYS = (
+    "version",
+    "time_base",
+    "imu",
+    "mag",
+    "topics",
+    "analog",
+    "calibration",
+    "calibration_file",
+    "csv",
+)
+"""Keys of a channel map's top level."""
+_IMU_KEYS = ("topic", "mount_rpy_deg", "mount_matrix")
+_CSV_KEYS = ("time_column", "time_unit", "time_origin_ns", "imu")
+CALIBRATION_MAX_BYTES = 4 * 1024**2
+"""Largest calibration file a channel map may name [bytes]; one is a few kilobytes."""
 
 
 def quat_from_matrix(r: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -142,88 +161,88 @@ class ChannelMap:
 
     @classmethod
     def load(cls, path: str | Path) -> ChannelMap:
-        """Read a channel map TOML file.
+        """Read a channel map TOML file (a regular file of at most 1 MiB).
 
         Raises
         ------
         RecordingError
             Naming the file and the key that is wrong.
         """
-        try:
-            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-        except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-            raise RecordingError(f"channel map {path}: cannot be read: {err}") from err
+        data = load_toml(path, what="channel map", error=RecordingError)
         return cls.from_dict(data, source=str(path))
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, source: str = "<channel map>") -> ChannelMap:
-        """Build from the parsed TOML (``source`` names it in errors)."""
+        """Build from the parsed TOML (``source`` names it in errors).
+
+        Every key is checked: an unknown key is an error naming the nearest valid one, and
+        every value must have its type (see the module docstring for the layout).
+
+        Raises
+        ------
+        RecordingError
+            Naming ``source``, the table and the key, what is wrong and what is valid.
+        """
 
         def bad(what: str) -> RecordingError:
             return RecordingError(f"channel map {source}: {what}")
 
-        known = {
-            "version",
-            "time_base",
-            "imu",
-            "mag",
-            "topics",
-            "analog",
-            "calibration",
-            "calibration_file",
-            "csv",
-        }
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise bad(f"unknown keys {unknown}; valid keys are {sorted(known)}")
-        if data.get("version", 1) != 1:
-            raise bad(f"version {data.get('version')!r} is not supported (use 1)")
-        time_base = data.get("time_base", "header")
+        top = _schema.as_table(data, where="the map", error=bad)
+        _schema.check_keys(top, _KEYS, where="the top level", error=bad)
+        version = _schema.as_int(top.get("version", 1), where="version", error=bad)
+        if version != 1:
+            raise bad(f"version {version!r} is not supported (use 1)")
+        time_base = _schema.as_str(top.get("time_base", "header"), where="time_base", error=bad)
         if time_base not in TIME_BASES:
             raise bad(f"time_base {time_base!r} must be one of {TIME_BASES}")
-        imu = data.get("imu", {})
-        mount = ImuMount()
-        if "mount_rpy_deg" in imu and "mount_matrix" in imu:
-            raise bad("[imu] gives both mount_rpy_deg and mount_matrix; give one")
-        if "mount_rpy_deg" in imu:
-            rpy = np.radians(np.asarray(imu["mount_rpy_deg"], dtype=np.float64))
-            if rpy.shape != (3,):
-                raise bad("[imu] mount_rpy_deg must be [roll, pitch, yaw] in degrees")
-            mount = ImuMount(_as_tuple(matrix_from_rpy(*rpy)))
-        elif "mount_matrix" in imu:
-            m = np.asarray(imu["mount_matrix"], dtype=np.float64)
-            if (
-                m.shape != (3, 3)
-                or not np.allclose(m @ m.T, np.eye(3), atol=1e-6)
-                or (np.linalg.det(m) < 0)
-            ):
-                raise bad("[imu] mount_matrix must be a 3x3 rotation (orthonormal, det +1)")
-            mount = ImuMount(_as_tuple(m))
-        analog = data.get("analog", {})
+        imu = _sub_table(top, "imu", _IMU_KEYS, bad)
+        imu_topic = _optional_str(imu, "topic", "[imu]", bad)
+        mount = _mount(imu, bad)
+        mag = _sub_table(top, "mag", ("topic",), bad)
+        mag_topic = _optional_str(mag, "topic", "[mag]", bad)
+        topics = _schema.as_str_map(top.get("topics", {}), where="[topics]", error=bad)
+        analog = _sub_table(top, "analog", ("topic", "channels"), bad)
+        analog_topic = _optional_str(analog, "topic", "[analog]", bad)
+        channels = _schema.as_str_map(
+            analog.get("channels", {}), where="[analog.channels]", error=bad
+        )
+        csv = _csv_section(top, bad)
+        if "calibration" in top and "calibration_file" in top:
+            raise bad("gives both calibration and calibration_file; give one")
         calibration = None
         try:
-            if "calibration" in data:
+            if "calibration" in top:
                 from fieldkit.sensors import sensor_set
 
-                calibration = sensor_set(str(data["calibration"])).calibration()
-            elif "calibration_file" in data:
-                cal = Path(source).parent / str(data["calibration_file"])
-                calibration = Calibration.from_json(
-                    cal.read_text(encoding="utf-8"), source=str(cal)
+                preset = _schema.as_str(top["calibration"], where="calibration", error=bad)
+                calibration = sensor_set(preset).calibration()
+            elif "calibration_file" in top:
+                name = _schema.as_str(top["calibration_file"], where="calibration_file", error=bad)
+                cal = Path(source).parent / name
+                text = read_bounded_bytes(
+                    cal,
+                    max_bytes=CALIBRATION_MAX_BYTES,
+                    what="calibration file",
+                    error=RecordingError,
                 )
-        except (FieldkitError, OSError) as err:
+                calibration = Calibration.from_json(text, source=str(cal))
+        except (RecursionError, ValueError) as err:
+            raise bad(f"calibration: the calibration file is malformed: {err}") from err
+        except FieldkitError as err:
+            if str(err).startswith(f"channel map {source}:"):
+                raise
             raise bad(f"calibration: {err}") from err
         return cls(
             source=source,
             time_base=time_base,
-            imu_topic=imu.get("topic"),
-            mag_topic=data.get("mag", {}).get("topic"),
+            imu_topic=imu_topic,
+            mag_topic=mag_topic,
             mount=mount,
-            topics={str(k): str(v) for k, v in data.get("topics", {}).items()},
-            analog_topic=analog.get("topic"),
-            analog_channels={str(k): str(v) for k, v in analog.get("channels", {}).items()},
+            topics=topics,
+            analog_topic=analog_topic,
+            analog_channels=channels,
             calibration=calibration,
-            csv=dict(data.get("csv", {})),
+            csv=csv,
         )
 
     def apply(self, rec: Recording) -> Recording:
@@ -302,9 +321,7 @@ class ChannelMap:
             raise RecordingError(
                 f"{where}: no time column {tcol!r}; columns: {list(table.columns)}"
             )
-        t_all = np.rint(table[tcol].to_numpy(dtype=np.float64) * _TIME_UNITS[unit]).astype(
-            np.int64
-        ) + int(self.csv.get("time_origin_ns", 0))
+        t_all = self._csv_time(table, tcol, unit, where)
         streams: dict[str, Stream] = {}
         if self.analog_channels:
             cols = list(self.analog_channels.values())
@@ -318,7 +335,7 @@ class ChannelMap:
                 period,
                 t,
                 t.copy(),
-                table.loc[rows, cols].to_numpy(dtype=np.float32),
+                numbers(table, rows, cols, where, np.float32),
                 np.arange(0, len(t), 10, dtype=np.int64),
             )
         imu_cols: dict[str, list[str]] = {k: list(v) for k, v in self.csv.get("imu", {}).items()}
@@ -327,10 +344,28 @@ class ChannelMap:
             _columns(table, cols, where)
             rows = table[cols].notna().all(axis=1).to_numpy()
             t = t_all[rows]
-            fields = {k: table.loc[rows, v].to_numpy(dtype=np.float64) for k, v in imu_cols.items()}
+            fields = {k: numbers(table, rows, v, where, np.float64) for k, v in imu_cols.items()}
             imu = MessageStream("/imu", schemas.IMU, t.copy(), t, fields)
             streams["/imu"] = self.mount.to_body(imu, "/imu")
         return Recording({}, self.calibration, streams, source=source, format="csv")
+
+    def _csv_time(self, table: Any, tcol: str, unit: str, where: str) -> NDArray[np.int64]:
+        """The time column in integer nanoseconds (scaled by its unit, origin added)."""
+        every = np.ones(len(table), dtype=bool)
+        t = numbers(table, every, [tcol], where, np.float64)[:, 0]
+        origin = int(self.csv.get("time_origin_ns", 0))
+        if abs(origin) >= 2**62:
+            raise RecordingError(f"{where}: [csv] time_origin_ns = {origin} is beyond 2**62 ns")
+        with np.errstate(invalid="ignore", over="ignore"):
+            scaled = np.rint(t * _TIME_UNITS[unit])
+        ok = np.isfinite(scaled) & (np.abs(scaled) < 2.0**62)  # int64 holds it plus the origin
+        if not ok.all():
+            at = int(np.flatnonzero(~ok)[0])
+            raise RecordingError(
+                f"{where}: line {at + 2}, time column {tcol!r}: {float(t[at])!r} {unit} is "
+                "empty or not a time int64 nanoseconds can hold; repair or remove the line"
+            )
+        return scaled.astype(np.int64) + np.int64(origin)
 
 
 def _columns(table: Any, cols: list[str], where: str) -> None:
@@ -348,6 +383,80 @@ def _need(rec: Recording, topic: str, where: str) -> Stream:
 
 def _as_tuple(m: NDArray[np.float64]) -> tuple[tuple[float, float, float], ...]:
     return tuple((float(r[0]), float(r[1]), float(r[2])) for r in m)
+
+
+def _sub_table(top: dict[str, Any], name: str, keys: tuple[str, ...], bad: Error) -> dict[str, Any]:
+    table = _schema.as_table(top.get(name, {}), where=f"[{name}]", error=bad)
+    _schema.check_keys(table, keys, where=f"[{name}]", error=bad)
+    return table
+
+
+def _optional_str(table: dict[str, Any], key: str, where: str, bad: Error) -> str | None:
+    if key not in table:
+        return None
+    return _schema.as_str(table[key], where=f"{where} {key}", error=bad)
+
+
+def _mount(imu: dict[str, Any], bad: Error) -> ImuMount:
+    if "mount_rpy_deg" in imu and "mount_matrix" in imu:
+        raise bad("[imu] gives both mount_rpy_deg and mount_matrix; give one")
+    if "mount_rpy_deg" in imu:
+        rpy = _schema.as_float_list(
+            imu["mount_rpy_deg"],
+            where="[imu] mount_rpy_deg [roll, pitch, yaw]",
+            error=bad,
+            length=3,
+        )
+        return ImuMount(_as_tuple(matrix_from_rpy(*np.radians(rpy))))
+    if "mount_matrix" in imu:
+        where = "[imu] mount_matrix"
+        raw = imu["mount_matrix"]
+        if not isinstance(raw, list) or len(raw) != 3:
+            raise bad(f"{where} must be a 3x3 rotation: a list of 3 rows of 3 numbers")
+        rows = [
+            _schema.as_float_list(r, where=f"{where}[{i}]", error=bad, length=3)
+            for i, r in enumerate(raw)
+        ]
+        m = np.asarray(rows, dtype=np.float64)
+        if not np.allclose(m @ m.T, np.eye(3), atol=1e-6) or np.linalg.det(m) < 0:
+            raise bad(f"{where} must be a 3x3 rotation (orthonormal, det +1)")
+        return ImuMount(_as_tuple(m))
+    return ImuMount()
+
+
+def _csv_section(top: dict[str, Any], bad: Error) -> dict[str, Any]:
+    table = _sub_table(top, "csv", _CSV_KEYS, bad)
+    out: dict[str, Any] = {}
+    if "time_column" in table:
+        out["time_column"] = _schema.as_str(
+            table["time_column"], where="[csv] time_column", error=bad
+        )
+    if "time_unit" in table:
+        unit = _schema.as_str(table["time_unit"], where="[csv] time_unit", error=bad)
+        if unit not in _TIME_UNITS:
+            raise bad(f"[csv] time_unit {unit!r} must be one of {list(_TIME_UNITS)}")
+        out["time_unit"] = unit
+    if "time_origin_ns" in table:
+        out["time_origin_ns"] = _schema.as_int(
+            table["time_origin_ns"],
+            where="[csv] time_origin_ns",
+            error=bad,
+            lo=-_schema.INT64_MAX - 1,
+            hi=_schema.INT64_MAX,
+        )
+    if "imu" in table:
+        imu = _schema.as_table(table["imu"], where="[csv.imu]", error=bad)
+        leaves = FIELD_MAP[schemas.IMU]
+        _schema.check_keys(imu, tuple(leaves), where="[csv.imu]", error=bad)
+        out["imu"] = {
+            name: list(
+                _schema.as_str_list(
+                    cols, where=f"[csv.imu] {name}", error=bad, length=len(leaves[name])
+                )
+            )
+            for name, cols in imu.items()
+        }
+    return out
 
 
 def quat_of_mount(rpy_deg: tuple[float, float, float]) -> NDArray[np.float64]:

@@ -228,16 +228,27 @@ def _analog(topic: str, log: NDArray[np.int64], batch: Batch, source: str) -> An
     if batch.n and not (periods == periods[0]).all():
         raise DecodeError(source, topic, "the DAQ sample period changes mid-recording")
     period = int(periods[0]) if batch.n else 0
+    if batch.n and period <= 0:
+        raise DecodeError(source, topic, f"the DAQ sample period is {period} ns, not > 0")
     if "volts" in batch.numeric:
         flat = batch.numeric["volts"]
-        sizes = np.full(batch.n, flat.shape[1] // max(nch, 1), dtype=np.int64)
-        volts = flat.reshape(-1, nch) if nch else np.zeros((0, 0), np.float32)
+        lengths = np.full(batch.n, flat.shape[1], dtype=np.int64)
     else:
         rows = batch.ragged["volts"]
-        sizes = np.array([len(r) // max(nch, 1) for r in rows], dtype=np.int64)
+        lengths = np.array([len(r) for r in rows], dtype=np.int64)
+    if batch.n and (nch == 0 or bool((lengths % nch).any())):
+        raise DecodeError(
+            source, topic, f"a block's volts do not fill whole samples of {nch} channels"
+        )
+    sizes = lengths // max(nch, 1)
+    if batch.n and int(sizes.max()) > (2**62) // period:
+        raise DecodeError(
+            source, topic, f"a block of {int(sizes.max())} samples at {period} ns overflows time"
+        )
+    if "volts" in batch.numeric:
+        volts = flat.reshape(-1, nch) if nch else np.zeros((0, 0), np.float32)
+    else:
         volts = np.concatenate(rows).reshape(-1, nch)
-    if nch and volts.shape[0] * nch != (volts.size):
-        raise DecodeError(source, topic, "a block's volts do not fill whole samples")
     block_stamp = messages.stamps_from(batch)
     assert block_stamp is not None  # AnalogBlock has a header
     starts = (

@@ -9,7 +9,12 @@ Reading uses the mcap library's :class:`~mcap.stream_reader.StreamReader` for th
 stream, but decodes chunk contents itself: a compiled scan of the decompressed records and
 one vectorised CDR decode per topic (:mod:`fieldkit.recording.cdr`) instead of a Python
 call per message. A file cut short yields its readable part, including the readable part of
-a chunk that was cut through.
+a chunk that was cut through. A damaged record does not end the walk when the summary's
+chunk index survives: the walk resumes at the next intact chunk it lists.
+
+Every length and offset read from the file is compared with the bytes left before it is
+used, and every chunk's declared uncompressed size is claimed from the file's
+:class:`~fieldkit.recording.budget.Budget` before it is decompressed.
 """
 
 from __future__ import annotations
@@ -40,7 +45,7 @@ from rosbags.typesys.store import Typestore
 
 from fieldkit._version import __version__
 from fieldkit.errors import CalibrationError, RecordingError
-from fieldkit.recording import codec, schemas
+from fieldkit.recording import budget, codec, schemas
 from fieldkit.recording._kernels import MESSAGE_PREFIX, OP_MESSAGE, scan_records
 from fieldkit.recording.mcap_writer import write_mcap_file
 from fieldkit.recording.model import (
@@ -152,6 +157,10 @@ class _State:
     truncated: Truncation | None = None
     last_log_ns: int | None = None
     footer: bool = False
+    limit: budget.Budget | None = None
+    """The file's decompression budget; None: unbounded (the writer's own checks)."""
+    summary: _Summary | None = None
+    """The summary section, read when a damaged record needs it to resume."""
 
     def problem(self, what: str, where: str = "", topic: str = "") -> None:
         self.problems.append(ReadProblem(self.source, topic, what, where))
@@ -176,6 +185,8 @@ class _ChunkView:
         """
         head = struct.unpack_from("<QQQII", body, 0)
         clen = head[4]
+        if clen > len(body) - 40:
+            raise ValueError(f"compression name of {clen} bytes runs past the record")
         comp = bytes(body[32 : 32 + clen]).decode("utf-8")
         (dlen,) = struct.unpack_from("<Q", body, 32 + clen)
         start = 40 + clen
@@ -189,8 +200,8 @@ _MAX_CHUNK = 1 << 30
 def _declared_size(chunk: _ChunkView) -> int | None:
     """The chunk's uncompressed size if plausible, else None (a damaged header)."""
     size = chunk.uncompressed_size
-    if chunk.compression == "":
-        return size if size == len(chunk.data) or size > len(chunk.data) else None
+    if chunk.compression == "":  # larger than its data only when the file is cut
+        return size if len(chunk.data) <= size <= max(len(chunk.data), _MAX_CHUNK) else None
     # zstd and lz4 expand at most ~255x; beyond that the size field is damaged
     if size > _MAX_CHUNK or size > 256 * len(chunk.data) + 65536:
         return None
@@ -224,12 +235,9 @@ def _decompress_into(chunk: _ChunkView, out: NDArray[np.uint8]) -> tuple[int, bo
             return n, False
         return n, n == n_out and not reader.read(1)
     if chunk.compression == "lz4":
-        import lz4.frame  # type: ignore[import-untyped]
-
-        try:
-            data = lz4.frame.decompress(chunk.data)
-        except RuntimeError:  # a cut frame: keep the complete blocks
-            data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data)
+        # bounded: one byte beyond the declared size shows the chunk does not fit it;
+        # a cut frame gives its complete blocks
+        data = budget.DECOMPRESSORS["lz4"](chunk.data, n_out)
         n = min(len(data), n_out)
         out[:n] = np.frombuffer(data, dtype=np.uint8, count=n)
         return n, len(data) == n_out
@@ -237,7 +245,10 @@ def _decompress_into(chunk: _ChunkView, out: NDArray[np.uint8]) -> tuple[int, bo
 
 
 def _decode_chunks(state: _State) -> None:
-    """Decompress every chunk into one buffer, check CRCs, index the messages."""
+    """Decompress every chunk into one buffer, check CRCs, index the messages.
+
+    Every declared size is claimed from the file's budget before anything is allocated.
+    """
     sizes: list[int] = []
     for offset, chunk in state.pending:
         size = _declared_size(chunk)
@@ -247,6 +258,8 @@ def _decode_chunks(state: _State) -> None:
                 "its messages are skipped",
                 f"chunk at byte {offset}",
             )
+        elif state.limit is not None:
+            state.limit.claim(size, f"the chunk at byte {offset}")
         sizes.append(size or 0)
     state.big = np.empty(sum(sizes), dtype=np.uint8)
     base = 0
@@ -277,11 +290,24 @@ def _read_chunk(state: _State, chunk: _ChunkView, offset: int, base: int, size: 
         )
         return
     opcode, start, rsize, chan, log, _pub, end = scan_records(buf)
-    if not complete or end < len(buf):
+    if not complete:
         state.truncated = Truncation(
             byte_offset=offset,
             log_time_ns=None,
             what=f"cut inside a chunk: {end} of {chunk.uncompressed_size} bytes readable",
+        )
+    elif end < len(buf):
+        left = len(buf) - end
+        length = int.from_bytes(buf[end + 1 : end + 9].tobytes(), "little") if left >= 9 else 0
+        why = (
+            "has the invalid opcode 0x00"
+            if left >= 9 and buf[end] == 0
+            else f"declares {length} bytes where {max(left - 9, 0)} are left"
+        )
+        state.problem(
+            f"the record at byte {end} of the decompressed chunk {why}; the chunk's "
+            f"records from there on ({left} bytes) are skipped",
+            where,
         )
     for i in np.flatnonzero((opcode == _OP_SCHEMA) | (opcode == _OP_CHANNEL)):
         body = buf[int(start[i]) : int(start[i] + rsize[i])].tobytes()
@@ -360,26 +386,154 @@ _READERS: dict[int, Any] = {
 """Top-level records fieldkit reads; indexes and summary records are skipped unparsed."""
 
 
+_FOOTER_LEN = 29
+"""Bytes of a Footer record: opcode, length, summary start, summary offset start, CRC."""
+_OP_CHUNK_INDEX = 0x08
+_RESYNC = 64
+"""How far [bytes] a record listed in the summary is looked for around its listed offset
+(bytes inserted into or deleted from the file before it shift it)."""
+
+
+@dataclass
+class _Summary:
+    """What the summary section lists: chunk records, schemas and channels."""
+
+    chunks: list[tuple[int, int, int, int]] = field(default_factory=list)
+    """(start offset, record length [bytes], first and last log time [ns]) per chunk."""
+    shift: int = 0
+    """Bytes by which the summary lies after the offset the footer gives."""
+    schemas: list[Schema] = field(default_factory=list)
+    channels: list[Channel] = field(default_factory=list)
+
+
+def _walks_to(data: bytes, pos: int, stop: int) -> bool:
+    """True when records from ``pos`` end exactly at ``stop`` (by their length prefixes)."""
+    while stop - pos >= 9:
+        length = int.from_bytes(data[pos + 1 : pos + 9], "little")
+        if length > stop - pos - 9:
+            return False
+        pos += 9 + length
+    return pos == stop
+
+
+def _read_summary(data: bytes) -> _Summary | None:
+    """The summary section found through the footer, None when there is none intact."""
+    n = len(data)
+    fpos = n - len(MAGIC) - _FOOTER_LEN
+    if fpos < len(MAGIC) or not data.endswith(MAGIC) or data[fpos] != Opcode.FOOTER:
+        return None
+    (summary_start,) = struct.unpack_from("<Q", data, fpos + 9)
+    if summary_start == 0 or summary_start > fpos:
+        return None
+    shift = next(
+        (
+            d
+            for d in sorted(range(-_RESYNC, _RESYNC + 1), key=abs)
+            if len(MAGIC) <= summary_start + d < fpos and _walks_to(data, summary_start + d, fpos)
+        ),
+        None,
+    )
+    if shift is None:
+        return None
+    out = _Summary(shift=shift)
+    pos = summary_start + shift
+    while pos < fpos:
+        op = data[pos]
+        length = int.from_bytes(data[pos + 1 : pos + 9], "little")
+        body = data[pos + 9 : pos + 9 + length]
+        try:
+            if op == _OP_CHUNK_INDEX and length >= 32:
+                t0, t1, offset, clen = (int(v) for v in struct.unpack_from("<QQQQ", body, 0))
+                out.chunks.append((offset, clen, t0, t1))
+            elif op == Opcode.SCHEMA:
+                out.schemas.append(Schema.read(ReadDataStream(io.BytesIO(body))))
+            elif op == Opcode.CHANNEL:
+                out.channels.append(Channel.read(ReadDataStream(io.BytesIO(body))))
+        except (McapError, struct.error, UnicodeDecodeError, ValueError):
+            pass  # a damaged summary record: the others still help
+        pos += 9 + length
+    return out
+
+
+def _chunk_at(data: bytes, offset: int, record_len: int, t0: int) -> bool:
+    """True when a Chunk record of ``record_len`` bytes starting at log time ``t0`` lies at
+    ``offset``."""
+    if not len(MAGIC) <= offset or record_len < 9 + 40 or record_len > len(data) - offset:
+        return False
+    return (
+        data[offset] == Opcode.CHUNK
+        and int.from_bytes(data[offset + 1 : offset + 9], "little") == record_len - 9
+        and int.from_bytes(data[offset + 9 : offset + 17], "little") == t0
+    )
+
+
+def _resume(state: _State, data: bytes, pos: int, what: str) -> int | None:
+    """Where the walk goes on after damage at ``pos``: the next intact chunk the summary
+    lists, found at its offset or shifted by a few bytes; None when there is none."""
+    if state.summary is None:
+        state.summary = _read_summary(data) or _Summary()
+        known_s = set(state.schemas)
+        known_c = set(state.channels)
+        state.schemas.update({s.id: s for s in state.summary.schemas if s.id not in known_s})
+        state.channels.update({c.id: c for c in state.summary.channels if c.id not in known_c})
+    lost = [c for c in state.summary.chunks if c[0] <= pos < c[0] + c[1]]
+    span = f" (log times {lost[0][2]}..{lost[0][3]} ns)" if lost else ""
+    reach = _RESYNC + abs(state.summary.shift)
+    deltas: list[int] = [0, state.summary.shift, *range(-_RESYNC, _RESYNC + 1)]
+    for offset, record_len, t0, _t1 in sorted(state.summary.chunks):
+        if offset + reach <= pos:
+            continue
+        for d in deltas:
+            at: int = offset + d
+            if at > pos and _chunk_at(data, at, record_len, t0):
+                state.problem(
+                    f"{what}; the records from there to byte {at} are lost{span}, the walk "
+                    "resumes at the next chunk the summary's chunk index lists",
+                    f"byte {pos}",
+                )
+                return at
+    return None
+
+
 def _scan_file(state: _State, data: bytes) -> None:
     """Walk the top-level records; parse the ones that matter with mcap's record classes.
 
     mcap's ``StreamReader`` parses every message-index record, which costs more than
     decoding the messages themselves; this walk jumps over them by their length prefix.
+    A damaged record sends the walk on to the next chunk the summary lists (see
+    :func:`_resume`); without one, the file is read up to the damage.
     """
     n = len(data)
     view = memoryview(data)
     pos = len(MAGIC)
+
+    def damaged(at: int, what: str) -> int | None:
+        nxt = _resume(state, data, at, what)
+        if nxt is None:
+            state.truncated = Truncation(at, None, what)
+        return nxt
+
     while pos < n:
-        if pos + 9 > n:
+        if n - pos < 9:
             state.truncated = Truncation(pos, None, "the file ends inside a record header")
             return
         op = data[pos]
         length = int.from_bytes(data[pos + 1 : pos + 9], "little")
-        end = pos + 9 + length
-        cut = end > n
-        if cut and op != Opcode.CHUNK:
-            state.truncated = Truncation(pos, None, "the file ends inside a record")
-            return
+        end = pos + 9 + length  # Python integers: no overflow
+        cut = length > n - pos - 9
+        intact_end = cut and _read_summary(data) is not None  # a lying length, not a cut
+        if cut and (op != Opcode.CHUNK or intact_end):
+            what = (
+                f"a damaged {_op_name(op)} record (its length of {length} bytes runs past "
+                "the end of the file)"
+                if intact_end
+                else "the file ends inside a record"
+            )
+            nxt = damaged(pos, what)
+            if nxt is None:
+                return
+            pos = nxt
+            continue
         if op in _READERS:
             body = view[pos + 9 : min(end, n)]
             try:
@@ -395,23 +549,36 @@ def _scan_file(state: _State, data: bytes) -> None:
             except Exception as err:
                 # The boundary with the mcap library: a damaged record raises McapError,
                 # struct.error, UnicodeDecodeError ... Keep what was read, say where.
-                state.truncated = Truncation(
-                    pos, None, f"a damaged {Opcode(op).name} record ({type(err).__name__})"
+                nxt = damaged(
+                    pos, f"a damaged {_op_name(op)} record ({type(err).__name__}: {err!s:.80})"
                 )
-                return
+                if nxt is None:
+                    return
+                pos = nxt
+                continue
             _record(state, record, data, pos, end)
             if isinstance(record, Footer):
                 state.footer = True
                 return
         elif op == 0 or 0x0F < op < 0x80:  # 0x80-0xFF: private records, skipped
-            state.truncated = Truncation(pos, None, f"a damaged record (opcode {op:#04x})")
-            return
+            nxt = damaged(pos, f"a damaged record (opcode {op:#04x})")
+            if nxt is None:
+                return
+            pos = nxt
+            continue
         if cut:
             if state.truncated is None:
                 state.truncated = Truncation(pos, None, "the file ends inside a chunk")
             return
         pos = end
     state.truncated = Truncation(pos, None, "the file ends without a footer")
+
+
+def _op_name(op: int) -> str:
+    try:
+        return Opcode(op).name
+    except ValueError:
+        return f"opcode {op:#04x}"
 
 
 def _topic_payloads(
@@ -487,13 +654,62 @@ def _streams(state: _State) -> dict[str, Stream]:
     return out
 
 
-def read_mcap(path: str | Path) -> Recording:
-    """Read an MCAP recording (opened read-only, never modified).
+def check_chunks(path: Path, limit: budget.Budget) -> None:
+    """Claim every chunk's declared size from ``limit`` and check that no chunk expands
+    beyond it, decompressing one chunk at a time into a bounded buffer that is dropped.
+
+    For MCAP files another library decompresses afterwards without a bound (the storage of
+    a ROS 2 bag): this pass is what bounds it.
 
     Raises
     ------
     RecordingError
-        If the file is empty, not an MCAP file, or holds nothing readable.
+        If the declared sizes exceed the limit, or a chunk expands beyond its size.
+    """
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise RecordingError(f"{path}: cannot be read: {err}") from err
+    n = len(data)
+    pos = len(MAGIC) if data.startswith(MAGIC) else n
+    view = memoryview(data)
+    while n - pos >= 9:
+        op = data[pos]
+        length = int.from_bytes(data[pos + 1 : pos + 9], "little")
+        if length > n - pos - 9:
+            return  # the reader reports the cut or damaged record
+        if op == Opcode.CHUNK:
+            where = f"the chunk at byte {pos}"
+            try:
+                chunk = _ChunkView.parse(view[pos + 9 : pos + 9 + length])
+            except (struct.error, UnicodeDecodeError, ValueError):
+                return
+            limit.claim(chunk.uncompressed_size, where)
+            try:
+                budget.decompress(chunk.data, chunk.compression, chunk.uncompressed_size, where)
+            except budget.OversizeError as err:
+                raise RecordingError(f"{path}: {err}; the file is refused") from err
+            except Exception:  # damaged data: the reader says so when it reads the chunk
+                pass
+        pos += 9 + length
+
+
+def read_mcap(path: str | Path, *, max_decompressed: int | None = None) -> Recording:
+    """Read an MCAP recording (opened read-only, never modified).
+
+    Parameters
+    ----------
+    path
+        The MCAP file.
+    max_decompressed
+        Limit on the total decompressed size of the file's chunks [bytes]; None:
+        :func:`fieldkit.recording.budget.default_limit` of the file's size.
+
+    Raises
+    ------
+    RecordingError
+        If the file is empty, not an MCAP file, holds nothing readable, or its chunks
+        declare more than ``max_decompressed`` bytes in all.
     """
     source = str(path)
     try:
@@ -505,7 +721,7 @@ def read_mcap(path: str | Path) -> Recording:
         raise RecordingError(f"{source}: the file is empty")
     if not data.startswith(MAGIC):
         raise RecordingError(f"{source}: not an MCAP file (it does not start with the MCAP magic)")
-    state = _State(source)
+    state = _State(source, limit=budget.Budget.for_file(source, len(data), max_decompressed))
     _scan_file(state, data)
     _decode_chunks(state)
     streams = _streams(state)
@@ -516,11 +732,9 @@ def read_mcap(path: str | Path) -> Recording:
     if not streams and not state.metadata:
         detail = "; ".join(str(p) for p in state.problems) or "no messages"
         raise RecordingError(f"{source}: nothing readable in the file ({detail})")
-    try:
-        meta = decode_metadata(state.metadata or {}, source=source)
-    except RecordingError as err:
-        state.problem(str(err))
-        meta = dict(state.metadata or {})
+    # A run record of the wrong shape is an error, as in every format: a run stored
+    # under undecodable metadata would carry the wrong index, speed or names.
+    meta = decode_metadata(state.metadata or {}, source=source)
     if state.metadata is None:
         state.problem(f"no {RUN_METADATA_NAME!r} metadata record")
     return Recording(

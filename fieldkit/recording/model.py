@@ -12,6 +12,7 @@ Nothing downstream of a reader knows which format a recording came from.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -62,33 +63,107 @@ def encode_metadata(meta: Mapping[str, MetaValue]) -> dict[str, str]:
     return out
 
 
-def decode_metadata(raw: Mapping[str, str], *, source: str = "") -> dict[str, MetaValue]:
+METADATA_BOUNDS: Mapping[str, tuple[float, float]] = {
+    "run_index": (0, 1_000_000),
+    "target_speed_mps": (0.0, 100.0),
+    "start_time_ns": (0, 2**63 - 1),
+    "oil_temperature_start_degc": (-100.0, 300.0),
+    "seed": (-(2**63), 2**64 - 1),
+}
+"""The range each numeric ``run`` metadata key must lie in (units in the names): a run index
+within a series, a ground speed up to 100 m/s, a start time in int64 nanoseconds since the
+Unix epoch, an oil temperature in degC, a seed of at most 64 bits."""
+MAX_METADATA_KEYS = 1000
+"""Most keys a ``run`` metadata record may hold."""
+MAX_METADATA_KEY_CHARS = 256
+"""Longest key of the ``run`` metadata [characters]."""
+MAX_METADATA_VALUE_CHARS = 65536
+"""Longest value of the ``run`` metadata [characters] (operator notes included)."""
+
+
+def decode_metadata(raw: Any, *, source: str = "") -> dict[str, MetaValue]:
     """Inverse of :func:`encode_metadata`: known keys get their type, others stay strings.
+
+    Every field is checked against :data:`METADATA_FIELDS` and :data:`METADATA_BOUNDS`: the
+    record is a map of strings to strings of bounded number and length, a known key holds a
+    value of its type within its range, and numbers are finite.
 
     Raises
     ------
     RecordingError
-        If a known key holds a value of the wrong type (names the file and the key).
+        If the record or a key holds a value of the wrong shape, type or range (names the
+        file and the key).
     """
+    where = source or "<recording>"
+    if not isinstance(raw, Mapping):
+        raise RecordingError(
+            f"{where}: the run metadata must be a map of names to strings, got {type(raw).__name__}"
+        )
+    if len(raw) > MAX_METADATA_KEYS:
+        raise RecordingError(
+            f"{where}: the run metadata holds {len(raw)} keys; at most {MAX_METADATA_KEYS} "
+            "are allowed"
+        )
     out: dict[str, MetaValue] = {}
     for key, text in raw.items():
-        kind = METADATA_FIELDS.get(key, str)
-        try:
-            if kind is bool:
-                if text not in ("true", "false"):
-                    raise ValueError(text)
-                out[key] = text == "true"
-            elif kind is int:
-                out[key] = int(text)
-            elif kind is float:
-                out[key] = float(text)
-            else:
-                out[key] = text
-        except ValueError as err:
+        if not isinstance(key, str) or not 0 < len(key) <= MAX_METADATA_KEY_CHARS:
             raise RecordingError(
-                f"{source}: run metadata {key!r} = {text!r} is not a {kind.__name__}"
-            ) from err
+                f"{where}: run metadata key {str(key)[:40]!r} must be a name of 1 to "
+                f"{MAX_METADATA_KEY_CHARS} characters"
+            )
+        if not isinstance(text, str):
+            raise RecordingError(
+                f"{where}: run metadata {key!r} must be a string in the file, "
+                f"got {type(text).__name__}"
+            )
+        if len(text) > MAX_METADATA_VALUE_CHARS:
+            raise RecordingError(
+                f"{where}: run metadata {key!r} is {len(text)} characters long; at most "
+                f"{MAX_METADATA_VALUE_CHARS} are allowed"
+            )
+        out[key] = _decode_value(key, text, where)
     return out
+
+
+_KIND_WORDS: dict[type, str] = {
+    bool: "'true' or 'false'",
+    int: "an integer",
+    float: "a number",
+}
+"""How a metadata error names the type a key needs."""
+
+
+def _decode_value(key: str, text: str, where: str) -> MetaValue:
+    kind = METADATA_FIELDS.get(key, str)
+    shown = text if len(text) <= 40 else text[:37] + "..."
+    value: MetaValue
+    try:
+        if kind is bool:
+            if text not in ("true", "false"):
+                raise ValueError(text)
+            return text == "true"
+        if kind is int:
+            if len(text.strip()) > 40:  # longer than any int64; int() of it is slow
+                raise ValueError(text)
+            value = int(text)
+        elif kind is float:
+            value = float(text)
+            if not math.isfinite(value):
+                raise RecordingError(f"{where}: run metadata {key!r} = {shown!r} is not finite")
+        else:
+            return text
+    except ValueError as err:
+        raise RecordingError(
+            f"{where}: run metadata {key!r} = {shown!r} is not {_KIND_WORDS[kind]}; "
+            "fix the recording's run metadata"
+        ) from err
+    lo, hi = METADATA_BOUNDS.get(key, (-math.inf, math.inf))
+    if not lo <= value <= hi:
+        raise RecordingError(
+            f"{where}: run metadata {key!r} = {shown!r} is outside its range [{lo:g}, {hi:g}]; "
+            "fix the recording's run metadata"
+        )
+    return value
 
 
 @dataclass(frozen=True)
@@ -261,6 +336,11 @@ class Recording:
             return self.streams[topic]
         held = ", ".join(sorted(self.streams)) or "none"
         why = [p.what for p in self.problems if p.topic == topic]
+        whole = [p for p in self.problems if not p.topic]  # file-wide damage: often the cause
+        why += [f"{p.what} at {p.where}" if p.where else p.what for p in whole]
+        if self.truncated_at is not None:
+            cut = self.truncated_at
+            why.append(f"the file is readable only up to byte {cut.byte_offset}: {cut.what}")
         reason = f" ({'; '.join(why)})" if why else ""
         raise RecordingError(
             f"{self.source or '<recording>'}: topic {topic!r} is missing{reason}; "

@@ -75,6 +75,7 @@ def open_recording(
     channel_map: ChannelMap | str | Path | None = None,
     *,
     strict: bool = False,
+    max_decompressed: int | None = None,
 ) -> Recording:
     """Read a recording in any format fieldkit knows; source files are opened read-only.
 
@@ -86,6 +87,9 @@ def open_recording(
         For a foreign recording: a :class:`ChannelMap` or the path of its TOML file.
     strict
         Raise on any read problem or truncation instead of returning the readable part.
+    max_decompressed
+        Limit on the total decompressed size of the recording's chunks [bytes]; None:
+        :func:`fieldkit.recording.budget.default_limit` of the file's size.
 
     Raises
     ------
@@ -96,24 +100,36 @@ def open_recording(
     p = Path(path)
     cmap = ChannelMap.load(channel_map) if isinstance(channel_map, str | Path) else channel_map
     if fmt == "mcap":
-        rec = read_mcap(p)
+        rec = read_mcap(p, max_decompressed=max_decompressed)
     elif fmt == "rosbag1":
-        rec = read_rosbag1(p)
+        rec = read_rosbag1(p, max_decompressed=max_decompressed)
     elif fmt == "rosbag2":
-        rec = read_rosbag2(p if p.is_dir() else p.parent)
+        rec = read_rosbag2(p if p.is_dir() else p.parent, max_decompressed=max_decompressed)
     elif cmap is not None and cmap.csv and not p.with_name(p.name + ".json").exists():
         rec = cmap.read_csv(p)
         cmap = None if not (cmap.topics or cmap.analog_topic) else cmap
     else:
         rec = read_csv(p)
     if cmap is not None:
-        rec = cmap.apply(rec)
+        try:
+            rec = cmap.apply(rec)
+        except RecordingError as err:
+            notes = _notes(p, rec)
+            if not notes:
+                raise
+            # what the map misses is often what the damage took: say both
+            raise RecordingError(f"{err} (read problems: {'; '.join(notes)})") from err
     if strict and (rec.problems or rec.truncated_at is not None):
-        notes = [str(q) for q in rec.problems]
-        if rec.truncated_at is not None:
-            notes.insert(
-                0,
-                f"{p}: truncated at byte {rec.truncated_at.byte_offset} ({rec.truncated_at.what})",
-            )
-        raise RecordingError("; ".join(notes))
+        raise RecordingError("; ".join(_notes(p, rec)))
     return rec
+
+
+def _notes(p: Path, rec: Recording) -> list[str]:
+    """The recording's read problems and truncation, one line each."""
+    notes = [str(q) for q in rec.problems]
+    if rec.truncated_at is not None:
+        notes.insert(
+            0,
+            f"{p}: truncated at byte {rec.truncated_at.byte_offset} ({rec.truncated_at.what})",
+        )
+    return notes

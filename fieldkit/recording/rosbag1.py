@@ -5,6 +5,11 @@ message on :data:`METADATA_TOPIC` at the recording's first log time; its ``data`
 ``{"run": {...}, "calibration": {...}}``. fieldkit's own types are written with their full
 message definitions (and MD5 sums) in the connection records, so rosbag and rosbags tools
 read them. Chunks are lz4-compressed.
+
+rosbags decompresses a chunk without a bound on its output; before it reads a message,
+each chunk's declared uncompressed size (the ``size`` field of its header) is claimed from
+the bag's :class:`~fieldkit.recording.budget.Budget` and its decompressor is replaced by
+one bounded to that size.
 """
 
 from __future__ import annotations
@@ -14,11 +19,12 @@ from pathlib import Path
 from typing import Any
 
 from rosbags.rosbag1 import Reader, Writer
+from rosbags.rosbag1.reader import Header, RecordType
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 from fieldkit.errors import CalibrationError, RecordingError
-from fieldkit.recording import codec, schemas
+from fieldkit.recording import budget, codec, schemas
 from fieldkit.recording.model import (
     RUN_METADATA_NAME,
     ReadProblem,
@@ -82,13 +88,101 @@ def _store_for(reader: Reader, problems: list[ReadProblem], source: str) -> Type
     return fresh
 
 
-def read_rosbag1(path: str | Path) -> Recording:
-    """Read a ROS 1 bag (read-only).
+_WORK = 4
+"""A chunk decompressed again (rosbags re-reads a chunk whenever messages of several chunks
+interleave in time) counts again; all decompression together may reach this multiple of
+the limit."""
+
+
+def _bound_chunks(reader: Reader, limit: budget.Budget) -> None:
+    """Claim each chunk's declared size and give it a decompressor bounded to that size."""
+    assert reader.bio is not None
+    work = budget.Budget(limit.source, _WORK * limit.limit)
+    for pos, chunk in list(reader.chunks.items()):
+        where = f"the chunk at byte {pos}"
+        reader.bio.seek(pos)
+        header = Header.read(reader.bio, RecordType.CHUNK)
+        compression = header.get_string("compression")
+        declared = header.get_uint32("size")
+        limit.claim(declared, where)
+
+        def bounded(
+            data: bytes,
+            compression: str = compression,
+            declared: int = declared,
+            where: str = where,
+        ) -> bytes:
+            work.claim(declared, f"{where}, decompressed once more,")
+            try:
+                return budget.decompress(data, compression, declared, where)
+            except budget.OversizeError as err:
+                raise RecordingError(f"{limit.source}: {err}; the bag is refused") from err
+
+        reader.chunks[pos] = chunk._replace(decompressor=bounded)
+
+
+def _metadata(
+    text: str, source: str, problems: list[ReadProblem]
+) -> tuple[Any, Calibration | None]:
+    """The run record and the calibration of the metadata message's JSON text.
 
     Raises
     ------
     RecordingError
-        If the bag cannot be opened or read (wrapping rosbags' error, naming the bag).
+        If the ``run`` record is not a map of strings (naming the bag and the field).
+    """
+    try:
+        meta = json.loads(text)
+    except (ValueError, RecursionError) as err:
+        problems.append(ReadProblem(source, METADATA_TOPIC, f"metadata is not JSON: {err}"))
+        return {}, None
+    if not isinstance(meta, dict):
+        problems.append(
+            ReadProblem(
+                source,
+                METADATA_TOPIC,
+                f"metadata must be a JSON object with 'run' and 'calibration', "
+                f"got {type(meta).__name__}; ignored",
+            )
+        )
+        return {}, None
+    run = meta.get(RUN_METADATA_NAME, {})
+    if not isinstance(run, dict):
+        raise RecordingError(
+            f"{source} [{METADATA_TOPIC}]: metadata field {RUN_METADATA_NAME!r} must be a "
+            f"JSON object of strings, got {type(run).__name__}"
+        )
+    calibration = None
+    if "calibration" in meta:
+        cal = meta["calibration"]
+        try:
+            if not isinstance(cal, dict):
+                raise CalibrationError(
+                    f"{source}: metadata field 'calibration' must be a JSON object, "
+                    f"got {type(cal).__name__}"
+                )
+            calibration = Calibration.from_json(json.dumps(cal), source=source)
+        except (CalibrationError, ValueError, TypeError, RecursionError) as err:
+            problems.append(ReadProblem(source, METADATA_TOPIC, f"calibration unusable: {err}"))
+    return run, calibration
+
+
+def read_rosbag1(path: str | Path, *, max_decompressed: int | None = None) -> Recording:
+    """Read a ROS 1 bag (read-only).
+
+    Parameters
+    ----------
+    path
+        The bag.
+    max_decompressed
+        Limit on the total decompressed size of the bag's chunks [bytes]; None:
+        :func:`fieldkit.recording.budget.default_limit` of the bag's size.
+
+    Raises
+    ------
+    RecordingError
+        If the bag cannot be opened or read (wrapping rosbags' error, naming the bag), or
+        its chunks declare or expand to more than the limit.
     """
     source = str(path)
     problems: list[ReadProblem] = []
@@ -96,7 +190,13 @@ def read_rosbag1(path: str | Path) -> Recording:
     times: dict[str, list[int]] = {}
     meta_text: str | None = None
     try:
+        size = Path(path).stat().st_size
+    except OSError as err:
+        raise RecordingError(f"{source}: cannot be read: {err}") from err
+    limit = budget.Budget.for_file(source, size, max_decompressed)
+    try:
         with Reader(path) as reader:
+            _bound_chunks(reader, limit)
             store = _store_for(reader, problems, source)
             types = {c.topic: c.msgtype for c in reader.connections}
             for conn, timestamp, raw in reader.messages():
@@ -112,22 +212,14 @@ def read_rosbag1(path: str | Path) -> Recording:
     streams = codec.decode_topics(
         store, types, times, payloads, source=source, problems=problems, ros1=True
     )
-    meta: dict[str, Any] = {}
+    run: Any = {}
     calibration = None
     if meta_text is None:
         problems.append(ReadProblem(source, METADATA_TOPIC, "no fieldkit metadata message"))
     else:
-        try:
-            meta = json.loads(meta_text)
-        except ValueError as err:
-            problems.append(ReadProblem(source, METADATA_TOPIC, f"metadata is not JSON: {err}"))
-        if "calibration" in meta:
-            try:
-                calibration = Calibration.from_json(json.dumps(meta["calibration"]), source=source)
-            except CalibrationError as err:
-                problems.append(ReadProblem(source, METADATA_TOPIC, f"calibration unusable: {err}"))
+        run, calibration = _metadata(meta_text, source, problems)
     return Recording(
-        metadata=decode_metadata(meta.get(RUN_METADATA_NAME, {}), source=source),
+        metadata=decode_metadata(run, source=source),
         calibration=calibration,
         streams=streams,
         source=source,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 import re
 from pathlib import Path
 
@@ -65,8 +66,14 @@ def _write(tmp_path: Path, text: str) -> Path:
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("[section]\nlenght_m = 300.0\n", r"\[section\] has unknown key 'lenght_m'; valid keys"),
-        ("[sektion]\n", r"table \[sektion\] is unknown; valid tables"),
+        (
+            "[section]\nlenght_m = 300.0\n",
+            r"\[section\] has unknown key 'lenght_m' \(did you mean 'length_m'\?\); valid keys",
+        ),
+        (
+            "[sektion]\n",
+            r"table \[sektion\] is unknown \(did you mean 'section'\?\); valid tables",
+        ),
         (
             '[runs]\ncontrollers = ["passive", "skyhok"]\n',
             r"\[runs\] controllers = 'skyhok' is unknown; valid: .*afsa-bp-ts",
@@ -111,7 +118,7 @@ def test_not_toml_and_missing_file_name_the_file(tmp_path: Path) -> None:
     with pytest.raises(ParameterError, match=re.escape(str(path)) + ": not valid TOML"):
         load_plan(path)
     missing = tmp_path / "nope.toml"
-    with pytest.raises(ParameterError, match=re.escape(str(missing)) + ": cannot read"):
+    with pytest.raises(ParameterError, match=re.escape(str(missing)) + ": cannot be read"):
         load_plan(missing)
 
 
@@ -130,3 +137,84 @@ def test_fault_lookup() -> None:
     (f,) = plan.faults_of("bp-ts", 12)
     assert f == FaultPlan(controller="bp-ts", run=12, kind="wrong_speed", speed_kmh=12.0)
     assert plan.faults_of("bp-ts", 11) == ()
+
+
+# --- hostile and faulty plans (issue 11, item 7) -----------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "[runs]\nrun_per_controller = 2\n",
+            (
+                r"\[runs\] has unknown key 'run_per_controller' \(did you mean "
+                r"'runs_per_controller'\?\); valid keys: controllers, "
+            ),
+        ),
+        (
+            '[[faults]]\ncontroler = "passive"\nrun = 1\nkind = "dropout"\n',
+            r"\[faults\[0\]\] has unknown key 'controler' \(did you mean 'controller'\?\)",
+        ),
+        (
+            "[section.corrugation]\nrms = 0.01\n",
+            r"\[section\.corrugation\] has unknown key 'rms' \(did you mean 'rms_m'\?\)",
+        ),
+        ("[speeds]\n", r"table \[speeds\] is unknown \(did you mean 'speed'\?\)"),
+        ("[xyz]\n", r"table \[xyz\] is unknown; valid tables"),
+        ('[runs]\ncontrollers = "passive"\n', r"\[runs\] controllers must be a list of strings"),
+        ("runs = 3\n", r"\[runs\] must be a table, got 3"),
+        ("faults = 3\n", r"\[\[faults\]\] must be an array of tables"),
+        ("[campaign]\nseed = true\n", r"\[campaign\] seed must be an integer, got True"),
+        ("[section]\nlength_m = inf\n", r"\[section\] length_m must be finite, got inf"),
+        ("[campaign]\nname = 7\n", r"\[campaign\] name must be a string, got 7"),
+        (f"[campaign]\nseed = {2**70}\n", r"\[campaign\] seed = .* must be <="),
+        (f"a = {'[' * 5000}{']' * 5000}\n", r"not valid TOML: nested too deeply"),
+    ],
+)
+def test_hostile_plans_are_refused_by_key(tmp_path: Path, text: str, message: str) -> None:
+    path = _write(tmp_path, text)
+    with pytest.raises(ParameterError, match=re.escape(str(path)) + ": .*" + message):
+        load_plan(path)
+
+
+def test_plan_must_be_a_small_regular_file(tmp_path: Path) -> None:
+    fifo = tmp_path / "campaign.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(ParameterError, match=r"campaign\.toml: is not a regular file \(a FIFO\)"):
+        load_plan(fifo)
+    big = tmp_path / "big.toml"
+    with big.open("wb") as fh:
+        fh.truncate(2 * 1024**2)
+    with pytest.raises(ParameterError, match=r"big\.toml: is 2097152 bytes, more than the"):
+        load_plan(big)
+    with pytest.raises(ParameterError, match=r"campaign plan /dev/zero: is not a regular file"):
+        load_plan("/dev/zero")
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[runs]\nrun_per_controller = 2\n", r"did you mean 'runs_per_controller'\?"),
+        (None, r"is not a regular file \(a FIFO\)"),
+    ],
+    ids=["misspelt-key", "fifo"],
+)
+def test_cli_campaign_simulate_refuses_a_bad_plan(
+    tmp_path: Path, text: str | None, message: str
+) -> None:
+    from hostile import fieldkit_capped
+
+    plan = tmp_path / "campaign.toml"
+    if text is None:
+        os.mkfifo(plan)
+    else:
+        plan.write_text(text, encoding="utf-8")
+    out = tmp_path / "out"
+    res = fieldkit_capped(
+        "campaign", "simulate", "--plan", plan, "--out", out, "--runs", "1", timeout_s=120
+    )
+    res.assert_clean_failure()
+    assert res.returncode != 0
+    assert re.search(message, res.stderr), res.stderr
+    assert str(plan) in res.stderr

@@ -4,6 +4,8 @@ header stamps offset from log time, renamed analog channels and topics, a foreig
 from __future__ import annotations
 
 import dataclasses
+import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -166,7 +168,7 @@ def test_foreign_csv_with_seconds(tmp_path: Path) -> None:
 
 
 def test_channel_map_errors(tmp_path: Path, small_rec: Recording) -> None:
-    with pytest.raises(RecordingError, match=r"unknown keys \['imu_topic'\]"):
+    with pytest.raises(RecordingError, match=r"the top level has unknown key 'imu_topic'"):
         ChannelMap.from_dict({"imu_topic": "/x"})
     with pytest.raises(RecordingError, match=r"mount_matrix must be a 3x3 rotation"):
         ChannelMap.from_dict({"imu": {"mount_matrix": [[1, 0, 0], [0, 1, 0], [0, 0, -1]]}})
@@ -174,7 +176,7 @@ def test_channel_map_errors(tmp_path: Path, small_rec: Recording) -> None:
         ChannelMap.from_dict({"time_base": "gps"})
     bad = tmp_path / "bad.toml"
     bad.write_text("imu = [", encoding="utf-8")
-    with pytest.raises(RecordingError, match=r"channel map .*bad\.toml: cannot be read"):
+    with pytest.raises(RecordingError, match=r"channel map .*bad\.toml: not valid TOML"):
         ChannelMap.load(bad)
     path = write_recording(small_rec, tmp_path / "run.mcap")
     cmap = ChannelMap.from_dict({"imu": {"topic": "/sensors/imu"}}, source="m.toml")
@@ -195,3 +197,156 @@ def test_example_map_parses() -> None:
     cmap = ChannelMap.load(EXAMPLE)
     assert cmap.imu_topic == "/sensors/imu/data"
     assert len(cmap.analog_channels) == 12
+
+
+# --- hostile and faulty channel maps (issue 11, item 7) ----------------------------------
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        (
+            {"imu": {"topic": "/i", "mount_rpy_dg": [180.0, 0.0, 90.0]}},
+            (
+                r"\[imu\] has unknown key 'mount_rpy_dg' \(did you mean 'mount_rpy_deg'\?\); "
+                r"valid keys: topic, mount_rpy_deg, mount_matrix"
+            ),
+        ),
+        ({"calibraton": "table5"}, r"unknown key 'calibraton' \(did you mean 'calibration'\?\)"),
+        ({"csv": {"time_colum": "t"}}, r"\[csv\] has unknown key 'time_colum' \(did you mean"),
+        (
+            {"csv": {"imu": {"linear_accel": ["a", "b", "c"]}}},
+            r"\[csv\.imu\] has unknown key 'linear_accel' \(did you mean 'linear_acceleration'",
+        ),
+        ({"analog": {"chanels": {}}}, r"\[analog\] has unknown key 'chanels' \(did you mean"),
+        ({"mag": {"topik": "/m"}}, r"\[mag\] has unknown key 'topik' \(did you mean 'topic'\?\)"),
+    ],
+)
+def test_unknown_keys_name_the_nearest_valid_key(data: dict, message: str) -> None:
+    with pytest.raises(RecordingError, match=r"channel map m\.toml: .*" + message):
+        ChannelMap.from_dict(data, source="m.toml")
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"imu": "a string"}, r"\[imu\] must be a table, got 'a string'"),
+        (
+            {"imu": {"mount_rpy_deg": ["a", 0.0, 0.0]}},
+            r"\[imu\] mount_rpy_deg \[roll, pitch, yaw\]\[0\] must be a number, got 'a'",
+        ),
+        ({"imu": {"mount_rpy_deg": [1.0, 2.0]}}, r"mount_rpy_deg .* must list 3 numbers, got 2"),
+        ({"imu": {"mount_rpy_deg": [1.0, 2.0, float("nan")]}}, r"\[2\] must be finite"),
+        ({"imu": {"mount_matrix": [[1, 0, 0], [0, 1, 0], "x"]}}, r"mount_matrix\[2\] must be"),
+        ({"imu": {"topic": 5}}, r"\[imu\] topic must be a string, got 5"),
+        ({"topics": {"/vehicle/speed": 1}}, r"\[topics\] '/vehicle/speed' must be a string"),
+        ({"topics": "x"}, r"\[topics\] must be a table"),
+        ({"analog": {"channels": ["AI0"]}}, r"\[analog\.channels\] must be a table"),
+        ({"version": "1"}, r"version must be an integer, got '1'"),
+        ({"time_base": 3}, r"time_base must be a string, got 3"),
+        ({"calibration": 5}, r"calibration must be a string, got 5"),
+        ({"calibration": "table5", "calibration_file": "c.json"}, r"gives both calibration"),
+        ({"csv": {"time_unit": "fortnight"}}, r"\[csv\] time_unit 'fortnight' must be one of"),
+        ({"csv": {"time_origin_ns": 1.5}}, r"\[csv\] time_origin_ns must be an integer"),
+        ({"csv": {"time_origin_ns": 2**70}}, r"time_origin_ns = .* must be <="),
+        (
+            {"csv": {"imu": {"orientation": ["qx", "qy", "qz"]}}},
+            r"\[csv\.imu\] orientation must list 4 strings, got 3",
+        ),
+        ([1, 2], r"the map must be a table"),
+    ],
+)
+def test_values_are_type_checked(data: object, message: str) -> None:
+    with pytest.raises(RecordingError, match=r"channel map m\.toml: .*" + message):
+        ChannelMap.from_dict(data, source="m.toml")  # type: ignore[arg-type]
+
+
+def test_calibration_file_must_be_a_small_regular_file(tmp_path: Path) -> None:
+    big = tmp_path / "big.json"
+    with big.open("wb") as fh:  # sparse: no disk used
+        fh.truncate(64 * 1024**2)
+    fifo = tmp_path / "cal.fifo"
+    os.mkfifo(fifo)
+    link = tmp_path / "zero.json"
+    link.symlink_to("/dev/zero")
+    for name, why in (
+        ("/dev/zero", r"is not a regular file \(a character device\)"),
+        (str(link), r"is not a regular file \(a character device\)"),
+        (str(fifo), r"is not a regular file \(a FIFO\)"),
+        (str(tmp_path), r"is not a regular file \(a directory\)"),
+        (str(big), r"is 67108864 bytes, more than the 4194304 bytes allowed"),
+        (str(tmp_path / "missing.json"), r"cannot be read: No such file"),
+    ):
+        with pytest.raises(
+            RecordingError, match=r"channel map .*m\.toml: calibration: calibration file .*: " + why
+        ):
+            ChannelMap.from_dict({"calibration_file": name}, source=str(tmp_path / "m.toml"))
+
+
+def test_channel_map_file_itself_is_read_bounded(tmp_path: Path) -> None:
+    fifo = tmp_path / "map.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(RecordingError, match=r"channel map .*map\.toml: is not a regular file"):
+        ChannelMap.load(fifo)
+
+
+def test_foreign_csv_with_a_corrupt_cell_names_line_and_column(tmp_path: Path) -> None:
+    path = tmp_path / "other.csv"
+    path.write_text("time,AI0\n0.000,1.5\n0.001,oops\n0.002,1.7\n", encoding="utf-8")
+    cmap = ChannelMap.from_dict(
+        {
+            "analog": {"channels": {"acc_fl": "AI0"}},
+            "csv": {"time_column": "time", "time_unit": "s"},
+        },
+        source="m.toml",
+    )
+    with pytest.raises(RecordingError, match=r"other\.csv .*line 3, column 'AI0': 'oops' is not"):
+        open_recording(path, channel_map=cmap)
+    path.write_text("time,AI0\n0.000,1.5\nlater,1.6\n", encoding="utf-8")
+    with pytest.raises(RecordingError, match=r"line 3, column 'time': 'later' is not a number"):
+        open_recording(path, channel_map=cmap)
+    path.write_text("time,AI0\n0.000,1.5\n1e300,1.6\n", encoding="utf-8")
+    with pytest.raises(RecordingError, match=r"line 3, time column 'time': 1e\+300 s is empty"):
+        open_recording(path, channel_map=cmap)
+
+
+@pytest.fixture(scope="module")
+def ingest_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder with one small good recording, for the CLI tests of bad channel maps."""
+    from fieldkit.recording.example import example_recording
+
+    d = tmp_path_factory.mktemp("cm_ingest")
+    (d / "recs").mkdir()
+    write_recording(example_recording(0.5, seed=5), d / "recs" / "run.mcap")
+    return d
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        (
+            '[imu]\ntopic = "/imu"\nmount_rpy_dg = [180.0, 0.0, 90.0]\n',
+            "did you mean 'mount_rpy_deg'",
+        ),
+        ('imu = "a string"\n', r"\[imu\] must be a table, got 'a string'"),
+        ('[imu]\nmount_rpy_deg = ["a", 0.0, 0.0]\n', r"must be a number, got 'a'"),
+        ('calibration_file = "cal.fifo"\n', r"is not a regular file \(a FIFO\)"),
+    ],
+    ids=["misspelt-key", "imu-string", "rpy-string", "fifo"],
+)
+def test_cli_ingest_rejects_a_bad_channel_map(ingest_dir: Path, body: str, message: str) -> None:
+    from hostile import fieldkit_capped
+
+    cmap = ingest_dir / f"map-{abs(hash(body))}.toml"
+    cmap.write_text(body, encoding="utf-8")
+    fifo = ingest_dir / "cal.fifo"
+    if not fifo.exists():
+        os.mkfifo(fifo)
+    store = ingest_dir / f"store-{cmap.stem}"
+    res = fieldkit_capped(
+        "ingest", ingest_dir / "recs", "--store", store, "--channel-map", cmap, timeout_s=120
+    )
+    res.assert_clean_failure()
+    assert res.returncode != 0
+    assert re.search(message, res.stderr), res.stderr
+    assert str(cmap) in res.stderr

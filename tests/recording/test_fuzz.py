@@ -56,6 +56,7 @@ def _mutations(good: dict[str, bytes]) -> list[tuple[str, bytes]]:
     out: list[tuple[str, bytes]] = [
         ("truncate", z[: int(rng.integers(0, len(z)))]) for _ in range(N_TRUNCATE)
     ]
+    out.append(("truncate", z[: len(MAGIC) + 5]))  # nothing readable: always an error
     for _ in range(N_FLIP):
         b = bytearray(z)
         for pos in rng.integers(0, len(b), int(rng.integers(1, 9))):
