@@ -6,14 +6,21 @@ worker writes its run to the store itself; the catalog serialises the commits), 
 a :class:`BatchReport` with the counts ok / skipped / failed. Unchanged recordings are
 skipped, so running it twice costs one hash per file the second time. Progress is a tqdm
 bar on a terminal and one log line per recording (logger ``fieldkit.ingest``) otherwise.
+
+Entries that are not regular files (a FIFO, a device, a socket, a dangling symlink: a
+``*.mcap`` symlink to ``/dev/zero`` would be read for ever) are never opened: they are left
+out with one line each that names them. Before any work, the store's temporary files left
+by killed writers are removed (only those no live writer can own, see
+:func:`fieldkit.store.atomic.remove_stale_temps`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing
 import os
-import sys
+import stat
 import time
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
@@ -24,10 +31,11 @@ from typing import Any
 
 import pandas as pd
 
-from fieldkit.errors import IngestError
+from fieldkit.errors import FieldkitError, IngestError
 from fieldkit.ingest.pipeline import IngestOptions, IngestReport, ingest_path, source_digest
 from fieldkit.recording.channelmap import ChannelMap
 from fieldkit.run import QualityFlag
+from fieldkit.store.atomic import TEMP_MARK, regular_file_kind
 from fieldkit.store.runstore import RunStore
 
 logger = logging.getLogger("fieldkit.ingest")
@@ -37,14 +45,40 @@ RECORDING_SUFFIXES: tuple[str, ...] = (".mcap", ".bag", ".csv")
 ``metadata.yaml``)."""
 
 
-def find_recordings(directory: Path | str) -> list[Path]:
-    """Recordings under ``directory``, sorted: files ending in :data:`RECORDING_SUFFIXES`
-    and ROS 2 bag directories (whose inner files are not listed again). Hidden files and
-    directories are skipped."""
+@dataclass(frozen=True)
+class Ignored:
+    """An entry named like a recording that is not a regular file, left out unopened."""
+
+    path: Path
+    reason: str
+    """What it is (``"a FIFO"``, ``"a dangling symlink"``, ...)."""
+
+    def __str__(self) -> str:
+        return f"{self.path}: not a regular file ({self.reason}); skipped, never opened"
+
+
+def _not_regular(path: Path) -> str | None:
+    """Why ``path`` (symlinks resolved) is not a regular file, or None when it is one."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return "a dangling symlink" if path.is_symlink() else "vanished"
+    except OSError as err:
+        return f"cannot stat it: {err.strerror or err}"
+    if stat.S_ISREG(mode):
+        return None
+    return f"a {regular_file_kind(mode)}"
+
+
+def scan_recordings(directory: Path | str) -> tuple[list[Path], list[Ignored]]:
+    """The recordings under ``directory`` (see :func:`find_recordings`) and the entries
+    named like recordings that are not regular files (never opened, each logged as a
+    warning on logger ``fieldkit.ingest``), both sorted."""
     root = Path(directory)
     if not root.is_dir():
         raise IngestError(f"{root}: not a directory of recordings")
     found: list[Path] = []
+    ignored: list[Ignored] = []
     for dirpath, dirnames, filenames in os.walk(root):
         here = Path(dirpath)
         dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
@@ -52,12 +86,26 @@ def find_recordings(directory: Path | str) -> list[Path]:
             found.append(here)  # a ROS 2 bag
             dirnames[:] = []
             continue
-        found.extend(
-            here / f
-            for f in filenames
-            if not f.startswith(".") and f.lower().endswith(RECORDING_SUFFIXES)
-        )
-    return sorted(found)
+        for f in filenames:
+            if f.startswith(".") or not f.lower().endswith(RECORDING_SUFFIXES):
+                continue
+            why = _not_regular(here / f)
+            if why is None:
+                found.append(here / f)
+            else:
+                ignored.append(Ignored(here / f, why))
+    ignored.sort(key=lambda i: i.path)
+    for item in ignored:
+        logger.warning("ingest: %s", item)
+    return sorted(found), ignored
+
+
+def find_recordings(directory: Path | str) -> list[Path]:
+    """Recordings under ``directory``, sorted: regular files (symlinks resolved) ending in
+    :data:`RECORDING_SUFFIXES` and ROS 2 bag directories (whose inner files are not listed
+    again). Hidden files and directories are skipped; so are special files (FIFOs, devices,
+    sockets, dangling symlinks), each with a warning on logger ``fieldkit.ingest``."""
+    return scan_recordings(directory)[0]
 
 
 @dataclass
@@ -68,6 +116,12 @@ class BatchReport:
     seconds: float = 0.0
     """Wall time of the batch [s]."""
     workers: int = 1
+    ignored: list[Ignored] = field(default_factory=list)
+    """Entries named like recordings that are not regular files (left out, unopened)."""
+    removed_temps: list[Path] = field(default_factory=list)
+    """Stale temporary files of killed writers removed from the store before the batch."""
+    removed_bytes: int = 0
+    """What :attr:`removed_temps` held [bytes]."""
 
     def _count(self, status: str) -> int:
         return sum(r.status == status for r in self.reports)
@@ -84,7 +138,8 @@ class BatchReport:
 
     @property
     def n_failed(self) -> int:
-        """Recordings that could not be ingested (each has a ``failed`` catalog row)."""
+        """Recordings that could not be ingested (each has a row in the catalog's
+        ``failures`` table)."""
         return self._count("failed")
 
     @property
@@ -124,7 +179,33 @@ class BatchReport:
         )
         lines = [head]
         lines += [f"  failed: {r.error}" for r in self.failed]
+        lines += [f"  skipped: {item}" for item in self.ignored]
+        if self.removed_temps:
+            lines.append(
+                f"  removed {len(self.removed_temps)} stale temporary files "
+                f"({self.removed_bytes / 1e6:.1f} MB) left in the store by interrupted writes"
+            )
         return "\n".join(lines)
+
+
+def remove_stale_temps(store: RunStore) -> tuple[list[Path], int]:
+    """Remove the store's stale temporaries; return them and the bytes they held."""
+    sizes: dict[Path, int] = {}
+    for p in store.runs_dir.rglob(f"{TEMP_MARK}*"):
+        with contextlib.suppress(OSError):
+            sizes[p] = p.lstat().st_size
+    try:
+        removed = store.remove_stale_temps()
+    except OSError as err:
+        logger.warning("ingest: cannot remove stale temporary files in %s: %s", store.root, err)
+        return [], 0
+    if removed:
+        logger.info(
+            "ingest: removed %d stale temporary files left in %s by interrupted writes",
+            len(removed),
+            store.root,
+        )
+    return removed, sum(sizes.get(p, 0) for p in removed)
 
 
 _STORES: dict[str, RunStore] = {}
@@ -140,13 +221,9 @@ def _ingest_in_worker(
 
 
 def _progress(total: int, enabled: bool | None) -> Any:
-    if enabled is None:
-        enabled = sys.stderr.isatty()
-    if not enabled:
-        return None
-    from tqdm import tqdm
+    from fieldkit.progress import progress_bar
 
-    return tqdm(total=total, unit="run", desc="ingest", file=sys.stderr)
+    return progress_bar(total, "ingest", unit="run", enabled=enabled)
 
 
 def _note(bar: Any, done: int, total: int, report: IngestReport) -> None:
@@ -195,7 +272,8 @@ def ingest_directory(
     opt = options or IngestOptions()
     if isinstance(channel_map, str | Path):
         channel_map = ChannelMap.load(channel_map)  # parsed once, errors before any work
-    paths = find_recordings(directory)
+    paths, ignored = scan_recordings(directory)
+    removed, removed_bytes = remove_stale_temps(store)
     t0 = time.perf_counter()
     bar = _progress(len(paths), progress)
     done: dict[Path, IngestReport] = {}
@@ -219,7 +297,14 @@ def ingest_directory(
     finally:
         if bar is not None:
             bar.close()
-    return BatchReport([done[p] for p in paths], time.perf_counter() - t0, n_workers)
+    return BatchReport(
+        [done[p] for p in paths],
+        time.perf_counter() - t0,
+        n_workers,
+        ignored,
+        removed,
+        removed_bytes,
+    )
 
 
 def _skip_report(path: Path, store: RunStore) -> IngestReport | None:
@@ -227,7 +312,7 @@ def _skip_report(path: Path, store: RunStore) -> IngestReport | None:
     t0 = time.perf_counter()
     try:
         sha = source_digest(path)
-    except OSError:
+    except (OSError, FieldkitError):
         return None  # ingest_path reports it
     row = store.current(sha)
     if row is None:

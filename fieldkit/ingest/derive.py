@@ -105,7 +105,9 @@ def derivative(
     """Filtered time derivative of a uniformly sampled signal (along axis 0) [unit/s].
 
     Savitzky-Golay differentiator; at the ends the polynomial is fitted to the edge window
-    (``mode="interp"``), so there is no padding artefact.
+    (``mode="interp"``), so there is no padding artefact. NaN and inf samples stay NaN in
+    the result and do not spread: the filter runs over them bridged by linear interpolation
+    from their neighbours; a column without any finite value comes out all NaN.
     """
     arr = np.asarray(x, dtype=np.float64)
     n = window_samples(fs_hz, window_s, polyorder)
@@ -113,8 +115,28 @@ def derivative(
         raise IngestError(
             f"cannot differentiate {arr.shape[0]} samples: the {window_s} s window needs {n}"
         )
+    finite = np.isfinite(arr)
+    if not finite.all():
+        return _derivative_nonfinite(arr, finite, fs_hz, n, polyorder)
     out = signal.savgol_filter(arr, n, polyorder, deriv=1, delta=1.0 / fs_hz, axis=0, mode="interp")
     return np.asarray(out, dtype=np.float64)
+
+
+def _derivative_nonfinite(
+    arr: NDArray[np.float64], finite: NDArray[np.bool_], fs_hz: float, n: int, polyorder: int
+) -> NDArray[np.float64]:
+    cols = arr.reshape(arr.shape[0], -1)
+    ok = finite.reshape(arr.shape[0], -1)
+    out = np.full(cols.shape, np.nan)
+    idx = np.arange(arr.shape[0], dtype=np.float64)
+    for j in range(cols.shape[1]):
+        good = ok[:, j]
+        if not good.any():
+            continue
+        bridged = np.interp(idx, idx[good], cols[good, j])
+        d = signal.savgol_filter(bridged, n, polyorder, deriv=1, delta=1.0 / fs_hz, mode="interp")
+        out[:, j] = np.where(good, d, np.nan)
+    return out.reshape(arr.shape)
 
 
 def derivative_response(

@@ -21,14 +21,25 @@ Order of work in :func:`recording_to_run` (the module docstrings of :mod:`.timeb
    deflection from the displacement reading less its static value;
 5. derived: pitch and roll angular acceleration and strut velocities by filtered
    differentiation, distance from speed;
-6. quality flags (saturation, out-of-range volts, dropouts, duplicate or backward stamps,
-   speed band, truncation, the reader's notes).
+6. quality flags (saturation, out-of-range volts, dropouts, duplicate, backward or
+   outlying stamps, NaN or inf samples, speed band, truncation, the reader's notes).
+
+Hostile input is bounded before anything is allocated: stamps far outside their stream's
+bulk are dropped (:func:`.timebase.clean_stamps`), and a grid longer than the IMU's message
+count can support (:data:`.timebase.MAX_ROWS_PER_SAMPLE` rows per message) is refused. NaN
+and inf samples are flagged per channel with their share and bridged from their neighbours
+(:func:`.quality.fill_nonfinite`), so they never spread through the filters; a channel
+without any finite sample stays NaN and makes the run unusable. Run ids, campaigns and
+controllers read from a file are validated (:func:`fieldkit.store.validate_run_name`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
+import os
+import re
+import stat
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -45,12 +56,15 @@ from fieldkit.ingest.quality import (
     QualityThresholds,
     analog_flags,
     clock_flags,
+    fill_nonfinite,
+    nonfinite_flags,
     read_problem_flags,
     speed_flags,
     timing_flags,
     truncation_flags,
 )
 from fieldkit.ingest.timebase import (
+    MAX_ROWS_PER_SAMPLE,
     CleanStamps,
     StreamTiming,
     analyse,
@@ -66,8 +80,8 @@ from fieldkit.recording.model import AnalogStream, MessageStream, Recording
 from fieldkit.recording.reader import open_recording
 from fieldkit.run import STANDARD_CHANNELS, QualityFlag, Run, RunMeta
 from fieldkit.sensors.analog import G_MPS2
-from fieldkit.store.atomic import sha256_file
-from fieldkit.store.runstore import RunStore
+from fieldkit.store.atomic import regular_file_kind, sha256_file
+from fieldkit.store.runstore import RunStore, validate_run_name
 
 ANALYSIS_RATE_HZ = 200.0
 """Default analysis rate [Hz]: the IMU's rate in the recording contract; the pass band of
@@ -117,6 +131,9 @@ class IngestOptions:
     topics: Topics = field(default_factory=Topics)
     force: bool = False
     """Re-ingest even when the store already holds these source bytes."""
+    max_decompressed: int | None = None
+    """Limit on one recording's total decompressed size [bytes]; None: the readers' default
+    (:func:`fieldkit.recording.budget.default_limit`), which refuses decompression bombs."""
 
 
 @dataclass(frozen=True)
@@ -144,15 +161,47 @@ class IngestReport:
         )
 
     def __str__(self) -> str:
-        what = self.error if self.status == "failed" else f"{self.run_id} ({self.n_samples} rows)"
-        return f"{self.status:7s} {self.source}: {what}"
+        if self.status == "failed":
+            # A failure's message names the file already; repeat it only where it does not.
+            what = self.error
+            return (
+                f"{self.status:7s} {what}"
+                if self.source in what
+                else f"{self.status:7s} {self.source}: {what}"
+            )
+        return f"{self.status:7s} {self.source}: {self.run_id} ({self.n_samples} rows)"
+
+
+def _worst_norm(norms: NDArray[np.float64]) -> str:
+    """The norm that disqualifies most plainly: NaN or inf if any, else the smallest."""
+    bad = norms[~np.isfinite(norms)]
+    return str(float(bad[0])) if bad.size else f"{float(np.min(norms)):.3g}"
+
+
+def _require_regular(path: Path) -> None:
+    """Refuse a path (symlinks resolved) that is neither a regular file nor a directory:
+    a FIFO would block the first read, a device would be read for ever."""
+    mode = os.stat(path).st_mode
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        raise IngestError(
+            f"{path}: not a regular file (a {regular_file_kind(mode)}); skipped, never opened"
+        )
 
 
 def source_digest(path: Path) -> str:
     """SHA-256 of a recording: its bytes, or for a directory (a ROS 2 bag) the relative
-    paths and bytes of its files in sorted order."""
+    paths and bytes of its files in sorted order.
+
+    Raises
+    ------
+    IngestError
+        The recording, or an entry of the bag directory, is not a regular file.
+    """
+    _require_regular(path)
     if path.is_dir():
         digest = hashlib.sha256()
+        for entry in sorted(path.rglob("*")):
+            _require_regular(entry)
         for f in sorted(p for p in path.rglob("*") if p.is_file()):
             digest.update(f.relative_to(path).as_posix().encode() + b"\0")
             digest.update(bytes.fromhex(sha256_file(f)))
@@ -253,6 +302,13 @@ def recording_to_run(
         raise IngestError(f"{src}: the streams {[s.topic for s in required]} do not overlap")
     origin_ns = int(imu_t[first])
     n_out = math.floor((end_ns - origin_ns) * 1e-9 * fs + 1e-9) + 1
+    if n_out > MAX_ROWS_PER_SAMPLE * (imu_t.size - first) + fs:
+        raise IngestError(
+            f"{src} [{imu.topic}]: {imu_t.size - first} messages cannot support a run of "
+            f"{(end_ns - origin_ns) * 1e-9:.6g} s ({n_out} rows at {fs:g} Hz, more than "
+            f"{MAX_ROWS_PER_SAMPLE} per message): its stamps are spread far beyond its rate; "
+            "refused (check the stamps, or ingest with --time-base log)"
+        )
     if n_out < MIN_DURATION_S * fs:
         raise IngestError(
             f"{src}: the streams {[s.topic for s in required]} overlap for "
@@ -274,22 +330,40 @@ def recording_to_run(
     def on_grid(s: MessageStream | AnalogStream, x: NDArray[Any]) -> NDArray[np.float64]:
         p = prepared[s.topic]
         t_s = (p.t_ns - origin_ns) * 1e-9
-        return resample_to_grid(t_s, np.asarray(x)[p.keep], p.timing.rate_hz, fs, n_out)
+        return resample_to_grid(
+            t_s, np.asarray(x)[p.keep], p.timing.rate_hz, fs, n_out, topic=s.topic
+        )
+
+    def finite(s: MessageStream, name: str, affects: tuple[str, ...]) -> NDArray[np.float64]:
+        """Field ``name`` of ``s`` with NaN/inf bridged, flagged on ``affects[0]``."""
+        values, bad = fill_nonfinite(np.asarray(s[name], dtype=np.float64))
+        flags.extend(
+            nonfinite_flags(
+                bad,
+                channel=affects[0],
+                what=f"{src} [{s.topic}] {name}",
+                rate_hz=prepared[s.topic].timing.rate_hz,
+                th=th,
+                affects=", ".join(affects),
+                all_bad=bool(np.isnan(values).all(axis=0).any()),
+            )
+        )
+        return values
 
     cols: dict[str, NDArray[np.float64]] = {"t": np.arange(n_out) / fs}
 
     # --- IMU: gravity and tilt removed at the IMU's own rate, then resampled ---------
-    q = np.asarray(imu["orientation"], dtype=np.float64)
+    q = finite(imu, "orientation", ("pitch", "roll", "body_acc"))
     norms = np.linalg.norm(q, axis=1)
     if not np.all(np.isfinite(norms) & (norms > 0.5)):
         bad = int(np.count_nonzero(~(np.isfinite(norms) & (norms > 0.5))))
         raise IngestError(
             f"{src} [{imu.topic}]: {bad} messages carry no orientation (quaternion of norm "
-            f"{float(np.nanmin(norms)):.3g}); gravity and tilt cannot be removed without it "
+            f"{_worst_norm(norms)}); gravity and tilt cannot be removed without it "
             "(an IMU without an AHRS needs its orientation estimated before ingest)"
         )
-    f_body = np.asarray(imu["linear_acceleration"], dtype=np.float64)
-    omega = np.asarray(imu["angular_velocity"], dtype=np.float64)
+    f_body = finite(imu, "linear_acceleration", ("body_acc",))
+    omega = finite(imu, "angular_velocity", ("pitch_rate", "roll_rate", "pitch_acc", "roll_acc"))
     pitch, roll = derive.pitch_roll(q)
     # ZYX Euler rates from body rates: pitch' = wy cos r - wz sin r,
     # roll' = wx + (wy sin r + wz cos r) tan p
@@ -316,7 +390,7 @@ def recording_to_run(
     if "speed" in optional:
         sp = optional["speed"]
         assert isinstance(sp, MessageStream)
-        lin = np.asarray(sp["linear"], dtype=np.float64)
+        lin = finite(sp, "linear", ("speed", "distance"))
         cols["speed"] = on_grid(sp, np.hypot(lin[:, 0], lin[:, 1]))
         cols["distance"] = derive.distance(cols["speed"], fs)
         flags += speed_flags(cols["speed"], target, th, topic=sp.topic)
@@ -325,8 +399,8 @@ def recording_to_run(
     if "command" in optional:
         cm = optional["command"]
         assert isinstance(cm, MessageStream)
-        lift = on_grid(cm, np.asarray(cm["lift_v"], dtype=np.float64))
-        drop = on_grid(cm, np.asarray(cm["drop_v"], dtype=np.float64))
+        lift = on_grid(cm, finite(cm, "lift_v", ("valve_cmd_fl", "valve_lift_fl")))
+        drop = on_grid(cm, finite(cm, "drop_v", ("valve_cmd_fl", "valve_drop_fl")))
         for j, c in enumerate(CORNERS):
             cols[f"valve_lift_{c}"] = lift[:, j]
             cols[f"valve_drop_{c}"] = drop[:, j]
@@ -336,7 +410,7 @@ def recording_to_run(
         assert isinstance(st, MessageStream)
         for name, key in (("alpha1", "alpha1"), ("alpha2", "alpha2"), ("beta", "beta")):
             if key in st.fields:
-                cols[name] = on_grid(st, np.asarray(st[key], dtype=np.float64))
+                cols[name] = on_grid(st, finite(st, key, (name,)))
         if "mode" in st.fields:  # a code: nearest sample, not interpolated
             p = prepared[st.topic]
             t_s = (p.t_ns - origin_ns) * 1e-9
@@ -346,7 +420,7 @@ def recording_to_run(
     if "oil" in optional:
         ot = optional["oil"]
         assert isinstance(ot, MessageStream)
-        cols["oil_temperature"] = on_grid(ot, np.asarray(ot["temperature"], dtype=np.float64))
+        cols["oil_temperature"] = on_grid(ot, finite(ot, "temperature", ("oil_temperature",)))
         if oil_start is None:
             oil_start = float(cols["oil_temperature"][0])
 
@@ -356,7 +430,15 @@ def recording_to_run(
     campaign = str(md.get("campaign", "default"))
     controller = str(md.get("controller", "unknown"))
     run_index = int(md.get("run_index", 0))
-    run_id = str(md.get("run_id", "") or f"{campaign}/{controller}/{Path(src).stem}")
+    stem = _NOT_NAME_CHARS.sub("_", Path(src).stem).strip(" ") or "run"
+    run_id = str(md.get("run_id", "") or f"{campaign}/{controller}/{stem}")
+    for key, value in (("run_id", run_id), ("campaign", campaign), ("controller", controller)):
+        try:
+            validate_run_name(key.replace("_", " "), value)
+        except FieldkitError as err:
+            raise IngestError(
+                f"{src}: metadata {key!r}: {err}; fix the recording's metadata"
+            ) from None
     known = {
         "run_id",
         "campaign",
@@ -403,6 +485,10 @@ def recording_to_run(
     return Run(meta=meta, data=data, units=units, quality=flags)
 
 
+_NOT_NAME_CHARS = re.compile(r"[^A-Za-z0-9 _.+@~,=-]+")
+# characters a file name may hold that a run id may not (see validate_run_name)
+
+
 def _analog_units(rec: Recording, analog: AnalogStream | None, columns: Any) -> dict[str, str]:
     if analog is None or rec.calibration is None:
         return {}
@@ -431,8 +517,21 @@ def _analog_columns(
         )
     names: list[str] = []
     values: list[NDArray[np.float64]] = []
+    rate_hz = 1e9 / analog.sample_period_ns if analog.sample_period_ns > 0 else 0.0
     for j, ch in enumerate(analog.channels):
-        volts = analog.volts[:, j]
+        volts: NDArray[Any] = analog.volts[:, j]
+        if not np.isfinite(volts).all():
+            volts, bad = fill_nonfinite(volts)
+            flags.extend(
+                nonfinite_flags(
+                    bad,
+                    channel=ch,
+                    what=f"{src} [{analog.topic}] {ch}",
+                    rate_hz=rate_hz,
+                    th=opt.thresholds,
+                    all_bad=bool(np.isnan(volts).all()),
+                )
+            )
         if ch not in cal:
             flags.append(
                 QualityFlag(
@@ -518,6 +617,7 @@ def ingest_path(
     try:
         if not src.exists():
             raise IngestError(f"{src}: no such file or directory")
+        _require_regular(src)
         sha = source_digest(src)
         if not opt.force:
             row = store.current(sha)
@@ -533,7 +633,7 @@ def ingest_path(
         cmap = ChannelMap.load(channel_map) if isinstance(channel_map, str | Path) else channel_map
         if cmap is not None and opt.time_base is None:
             opt = replace(opt, time_base=cmap.time_base)  # the user's choice, on record
-        rec = open_recording(src, channel_map=cmap)
+        rec = open_recording(src, channel_map=cmap, max_decompressed=opt.max_decompressed)
         n_values = sum(_values(s) for s in rec.streams.values())
         run = recording_to_run(rec, opt, source_sha256=sha)
         store.put(run)

@@ -13,7 +13,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from fieldkit.ingest.timebase import StreamTiming
 from fieldkit.recording.model import ReadProblem, Truncation
@@ -48,6 +48,93 @@ class QualityThresholds:
     15 km/h by driver; +-10 % is the band a campaign's runs are accepted in)."""
     duplicate_error_fraction: float = 0.01
     """Fraction of duplicate or backward stamps above which the stream is not trusted."""
+    nonfinite_error_fraction: float = 0.01
+    """Fraction of a channel's samples that are NaN or inf above which the run is not
+    usable [-]: each is bridged by interpolation, and more than a few hide the signal.
+    A stretch of them as long as :attr:`dropout_error_s` is an error too."""
+
+
+def fill_nonfinite(x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Bridge NaN and inf samples (along axis 0) by linear interpolation between their
+    finite neighbours, column by column; return the values and the rows that held any.
+
+    Ends hold the nearest finite value; a column without any finite value becomes all NaN.
+    Values that are all finite are returned as they are (the same array), so that clean
+    data goes through unchanged.
+    """
+    arr = np.asarray(x, dtype=np.float64)
+    finite = np.isfinite(arr)
+    if finite.all():
+        return arr, np.zeros(arr.shape[0], dtype=bool)
+    out = np.array(arr, dtype=np.float64, copy=True).reshape(arr.shape[0], -1)
+    ok = finite.reshape(arr.shape[0], -1)
+    idx = np.arange(arr.shape[0], dtype=np.float64)
+    for j in range(out.shape[1]):
+        good = ok[:, j]
+        if good.all():
+            continue
+        out[:, j] = np.interp(idx, idx[good], out[good, j]) if good.any() else np.nan
+    bad_rows = np.asarray(~ok.all(axis=1), dtype=bool)
+    return out.reshape(arr.shape), bad_rows
+
+
+def _longest_run(mask: NDArray[np.bool_]) -> int:
+    """Length of the longest stretch of True in ``mask``."""
+    if not mask.any():
+        return 0
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return int(np.max(np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)))
+
+
+def nonfinite_flags(
+    bad_rows: ArrayLike,
+    *,
+    channel: str,
+    what: str,
+    rate_hz: float,
+    th: QualityThresholds,
+    affects: str = "",
+    all_bad: bool = False,
+) -> list[QualityFlag]:
+    """NaN or inf samples of one channel: their count, share and longest stretch.
+
+    Parameters
+    ----------
+    bad_rows
+        Which samples held a non-finite value.
+    channel
+        The flag's channel (the run column it affects first).
+    what
+        Where the samples came from, for the message (file, topic and field).
+    rate_hz
+        The channel's sample rate [Hz], for the stretch in seconds.
+    affects
+        The run columns built from it, for the message.
+    all_bad
+        Some column of the channel has no finite sample at all (its run columns are NaN).
+    """
+    bad = np.asarray(bad_rows, dtype=bool)
+    n_bad = int(np.count_nonzero(bad))
+    if not n_bad:
+        return []
+    n = bad.size
+    frac = n_bad / n
+    longest_s = _longest_run(bad) / rate_hz if rate_hz > 0 else float("inf")
+    into = f" ({affects})" if affects else ""
+    if all_bad or n_bad == n:
+        action = f"no finite value: {affects or channel} is NaN and cannot support metrics"
+    else:
+        action = "bridged by linear interpolation from the neighbouring samples"
+    error = all_bad or frac > th.nonfinite_error_fraction or longest_s >= th.dropout_error_s
+    return [
+        QualityFlag(
+            "non_finite",
+            channel,
+            f"{what}{into}: {n_bad} of {n} samples ({frac:.2%}) are NaN or inf, longest "
+            f"stretch {longest_s:.3f} s; {action}",
+            "error" if error else "warning",
+        )
+    ]
 
 
 def analog_flags(
@@ -116,7 +203,18 @@ def timing_flags(
                 "error" if error else "warning",
             )
         )
-    n = max(timing.n_samples + timing.n_duplicates, 1)
+    n = max(timing.n_samples + timing.n_duplicates + timing.n_outliers, 1)
+    if timing.n_outliers:
+        flags.append(
+            QualityFlag(
+                "outlier_stamps",
+                timing.topic,
+                f"{where}: {timing.n_outliers} stamp{'s' if timing.n_outliers > 1 else ''} "
+                f"far outside the stream's span (up to {timing.outlier_offset_s:.6g} s from "
+                "its median stamp); dropped with their samples",
+                "error" if timing.n_outliers / n > th.duplicate_error_fraction else "warning",
+            )
+        )
     for count, code, what in (
         (timing.n_duplicates, "duplicate_stamps", "duplicate stamps (later copies dropped)"),
         (timing.n_backward, "non_monotonic", "stamps that step backwards (put in time order)"),
@@ -166,6 +264,7 @@ def speed_flags(
 ) -> list[QualityFlag]:
     """Mean ground speed outside the band around the target."""
     v = np.asarray(speed_mps, dtype=np.float64)
+    v = v[np.isfinite(v)]  # non-finite speed has its own flag
     if v.size == 0 or not np.isfinite(target_mps) or target_mps <= 0:
         return []
     mean = float(np.mean(v))

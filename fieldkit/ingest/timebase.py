@@ -18,7 +18,12 @@ Time base (``time_base``):
     Use the log times as they are (for devices whose stamps are unusable).
 
 Stamps are cleaned before use: exact duplicates are dropped (the first is kept), a stream
-that steps backwards is put in time order, and both are reported. Gaps longer than
+that steps backwards is put in time order, and both are reported. Stamps far outside the
+bulk of their stream (a stamp days early or a year late, a flipped bit) are outliers: the
+stream's ``n`` samples at its median step ``d`` support a span of ``S = n d``, and a stamp
+farther than ``S`` plus :data:`OUTLIER_MARGIN_S` from the stream's median stamp cannot
+belong to it. Outliers are dropped and reported, so that one bad stamp never stretches the
+run's grid across the gap. Gaps longer than
 ``gap_factor`` nominal periods are reported as dropouts; resampling bridges them by linear
 interpolation and the quality flags say so.
 
@@ -56,6 +61,12 @@ _DESIGN_MARGIN_DB = 3.0
 # 63 dB so that 60 dB holds.
 GAP_FACTOR = 1.5
 """A step between stamps longer than this many nominal periods is a gap."""
+OUTLIER_MARGIN_S = 1.0
+"""Slack beyond the span a stream's samples support before a stamp is an outlier [s]."""
+MAX_ROWS_PER_SAMPLE = 20
+"""Most grid samples a stream may be stretched to per sample it holds [-]: more means its
+stamps are spread far beyond what its samples can support (a stream at a twentieth of the
+grid rate, or one mostly missing), and the grid is refused rather than allocated."""
 
 
 @dataclass(frozen=True)
@@ -94,6 +105,10 @@ class StreamTiming:
     """First sample on the common clock, from the run's time origin [s]."""
     end_s: float
     """Last sample on the common clock, from the run's time origin [s]."""
+    n_outliers: int = 0
+    """Samples dropped because their stamp lay far outside the stream's bulk."""
+    outlier_offset_s: float = 0.0
+    """Largest distance of a dropped outlier from the stream's median stamp [s]."""
 
     @property
     def gap_total_s(self) -> float:
@@ -120,6 +135,10 @@ class CleanStamps:
     """Median of log time minus header stamp [ns]."""
     correction_ns: int = 0
     """Added to the header stamps to reach the reference clock [ns]."""
+    n_outliers: int = 0
+    """Samples dropped as outliers (see the module docstring)."""
+    outlier_offset_s: float = 0.0
+    """Largest distance of a dropped outlier from the median stamp [s]."""
 
 
 def log_offset_ns(stamp_ns: ArrayLike, log_time_ns: ArrayLike) -> int:
@@ -167,10 +186,33 @@ def common_clock_ns(
     return np.asarray(stamp_ns, dtype=np.int64) + np.int64(correction_ns)
 
 
+def outliers(t_ns: NDArray[np.int64], margin_s: float = OUTLIER_MARGIN_S) -> NDArray[np.bool_]:
+    """Which of strictly increasing stamps lie outside the span their count supports.
+
+    A stamp is an outlier when it is farther from the median stamp than ``n`` times the
+    median step plus ``margin_s`` [s] (see the module docstring). Fewer than three stamps
+    have no bulk to compare with: none is an outlier.
+    """
+    out = np.zeros(t_ns.size, dtype=bool)
+    if t_ns.size < 3:
+        return out
+    t = t_ns.astype(np.float64)  # differences of extreme int64 stamps overflow
+    step = float(np.median(np.diff(t)))
+    half_span = t_ns.size * step + margin_s * 1e9
+    mid = float(t[t.size // 2])
+    out[:] = np.abs(t - mid) > half_span
+    return out
+
+
 def clean_stamps(
-    t_ns: ArrayLike, *, clock_offset_ns: int = 0, correction_ns: int = 0
+    t_ns: ArrayLike,
+    *,
+    clock_offset_ns: int = 0,
+    correction_ns: int = 0,
+    drop_outliers: bool = True,
 ) -> CleanStamps:
-    """Put stamps in time order (stable) and drop exact duplicates (keeping the first)."""
+    """Put stamps in time order (stable), drop exact duplicates (keeping the first) and,
+    with ``drop_outliers``, stamps far outside the stream's bulk (:func:`outliers`)."""
     t = np.asarray(t_ns, dtype=np.int64)
     steps = np.diff(t)
     n_backward = int(np.count_nonzero(steps < 0))
@@ -179,13 +221,24 @@ def clean_stamps(
     dup = np.zeros(ts.size, dtype=bool)
     dup[1:] = ts[1:] == ts[:-1]
     keep = order[~dup]
+    ts = ts[~dup]
+    n_out, offset_s = 0, 0.0
+    if drop_outliers:
+        bad = outliers(ts)
+        if bad.any():
+            n_out = int(np.count_nonzero(bad))
+            mid = float(ts[ts.size // 2])
+            offset_s = float(np.max(np.abs(ts[bad].astype(np.float64) - mid))) * 1e-9
+            ts, keep = ts[~bad], keep[~bad]
     return CleanStamps(
-        t_ns=ts[~dup],
+        t_ns=ts,
         keep=keep.astype(np.intp),
         n_duplicates=int(np.count_nonzero(dup)),
         n_backward=n_backward,
         clock_offset_ns=clock_offset_ns,
         correction_ns=correction_ns,
+        n_outliers=n_out,
+        outlier_offset_s=offset_s,
     )
 
 
@@ -228,6 +281,8 @@ def analyse(
         correction_s=clean.correction_ns * 1e-9,
         start_s=float(t[0] - origin_ns) * 1e-9,
         end_s=float(t[-1] - origin_ns) * 1e-9,
+        n_outliers=clean.n_outliers,
+        outlier_offset_s=clean.outlier_offset_s,
     )
 
 
@@ -292,6 +347,8 @@ def resample_to_grid(
     rate_hz: float,
     fs_out_hz: float,
     n_out: int,
+    *,
+    topic: str = "",
 ) -> NDArray[np.float64]:
     """Put one stream on the analysis grid ``k / fs_out_hz``, ``k = 0 .. n_out - 1``.
 
@@ -308,19 +365,41 @@ def resample_to_grid(
     n_out
         Number of output samples.
 
+    topic
+        Names the stream in errors.
+
     Notes
     -----
     Streams slower than the analysis rate are interpolated linearly: up-sampling adds no
-    aliases, and the slow streams (speed, temperature) are smooth.
+    aliases, and the slow streams (speed, temperature) are smooth. Non-finite values are
+    bridged by linear interpolation between their finite neighbours (callers flag them,
+    :func:`fieldkit.ingest.quality.fill_nonfinite`) so that the filter never spreads them;
+    a column without any finite value comes out all NaN.
+
+    Raises
+    ------
+    IngestError
+        The intermediate grid at the stream's own rate would hold more than
+        :data:`MAX_ROWS_PER_SAMPLE` samples per sample of the stream (a rate from the
+        median step that its samples cannot support).
     """
     t = np.asarray(t_s, dtype=np.float64)
     arr = np.asarray(x, dtype=np.float64)
+    finite = np.isfinite(arr)
+    if not finite.all():
+        return _resample_nonfinite(t, arr, finite, rate_hz, fs_out_hz, n_out, topic)
     t_out = np.arange(n_out) / fs_out_hz
     if rate_hz <= fs_out_hz * 1.001:
         return _interp(t_out, t, arr)
     fs_grid = grid_rate_hz(rate_hz)
     ratio = _ratio(fs_grid, fs_out_hz)
     n_grid = int(np.ceil(n_out * ratio.denominator / ratio.numerator)) + 1
+    if n_grid > MAX_ROWS_PER_SAMPLE * t.size + n_out:
+        raise IngestError(
+            f"topic {topic!r}: {t.size} samples at {rate_hz:.6g} Hz (median step) cannot "
+            f"support {n_grid} grid samples over {n_out / fs_out_hz:.6g} s; its stamps are "
+            "inconsistent (check the stream's stamps or use --time-base log)"
+        )
     on_grid = _on_grid_already(t, arr, fs_grid, n_grid)
     if on_grid is None:
         on_grid = _interp(np.arange(n_grid) / fs_grid, t, arr)
@@ -328,6 +407,28 @@ def resample_to_grid(
     if out.shape[0] < n_out:  # pragma: no cover - n_grid is chosen to cover n_out
         raise IngestError(f"resampling produced {out.shape[0]} < {n_out} samples")
     return out[:n_out]
+
+
+def _resample_nonfinite(
+    t: NDArray[np.float64],
+    arr: NDArray[np.float64],
+    finite: NDArray[np.bool_],
+    rate_hz: float,
+    fs_out_hz: float,
+    n_out: int,
+    topic: str,
+) -> NDArray[np.float64]:
+    """:func:`resample_to_grid` of values holding NaN or inf, column by column."""
+    cols = arr.reshape(arr.shape[0], -1)
+    ok = finite.reshape(arr.shape[0], -1)
+    out = np.full((n_out, cols.shape[1]), np.nan)
+    for j in range(cols.shape[1]):
+        good = ok[:, j]
+        if not good.any():
+            continue
+        col = cols[:, j] if good.all() else np.interp(t, t[good], cols[good, j])
+        out[:, j] = resample_to_grid(t, col, rate_hz, fs_out_hz, n_out, topic=topic)
+    return out.reshape((n_out, *arr.shape[1:]))
 
 
 def _on_grid_already(

@@ -5,19 +5,26 @@ See :mod:`fieldkit.store.runstore` for the layout and the consistency rules and
 """
 
 from fieldkit.store.atomic import atomic_path, atomic_write_bytes, sha256_file
-from fieldkit.store.catalog import Catalog, CatalogRow, Problem, failure_id
-from fieldkit.store.runstore import RunStore, StoreCheck, run_from_arrow, run_to_arrow
+from fieldkit.store.catalog import Catalog, CatalogRow, Failure, Problem
+from fieldkit.store.runstore import (
+    RunStore,
+    StoreCheck,
+    run_from_arrow,
+    run_to_arrow,
+    validate_run_name,
+)
 
 __all__ = [
     "Catalog",
     "CatalogRow",
+    "Failure",
     "Problem",
     "RunStore",
     "StoreCheck",
     "atomic_path",
     "atomic_write_bytes",
-    "failure_id",
     "run_from_arrow",
     "run_to_arrow",
     "sha256_file",
+    "validate_run_name",
 ]

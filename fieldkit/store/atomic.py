@@ -14,21 +14,80 @@ which skip hidden files, never see a partial Parquet file.
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import os
+import re
 import secrets
+import socket
+import stat
+import time
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
+
+from fieldkit.errors import StoreError
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None  # type: ignore[assignment]
 
 TEMP_MARK = ".fktmp-"
 """Prefix of every temporary file the store writes (hidden, so dataset readers skip it)."""
 
+STALE_AGE_S = 3600.0
+"""Age [s] past which an unlocked temporary whose writer cannot be checked (another host, or
+a name without a writer) is taken as abandoned; writing one run takes seconds."""
+
 _HASH_CHUNK_BYTES = 1 << 20
+_TEMP_NAME = re.compile(r"^\.fktmp-p(?P<pid>[0-9]+)-h(?P<host>[0-9a-f]{8})-[0-9a-f]{12}-")
 
 
-def temp_path_for(final: Path) -> Path:
-    """A fresh temporary path beside ``final`` (same directory, hidden, unique)."""
-    return final.with_name(f"{TEMP_MARK}{secrets.token_hex(6)}-{final.name}")
+def _host_tag(host: str | None = None) -> str:
+    """Eight hex digits naming a host (a hash of its name: any host name fits a file name)."""
+    name = socket.gethostname() if host is None else host
+    return hashlib.sha256(name.encode()).hexdigest()[:8]
+
+
+@dataclass(frozen=True)
+class TempOwner:
+    """The writer a temporary file's name records."""
+
+    pid: int
+    host_tag: str
+    """:func:`_host_tag` of the writer's host."""
+
+    @property
+    def is_this_host(self) -> bool:
+        """The writer ran on this host."""
+        return self.host_tag == _host_tag()
+
+
+def parse_temp_name(name: str) -> TempOwner | None:
+    """The writer recorded in a temporary file's name, or None (not a name of this form)."""
+    m = _TEMP_NAME.match(name)
+    return TempOwner(int(m["pid"]), m["host"]) if m else None
+
+
+def temp_path_for(final: Path, *, pid: int | None = None) -> Path:
+    """A fresh temporary path beside ``final`` (same directory, hidden, unique), named after
+    its writer: ``pid`` (this process by default) and this host."""
+    who = os.getpid() if pid is None else pid
+    return final.with_name(f"{TEMP_MARK}p{who}-h{_host_tag()}-{secrets.token_hex(6)}-{final.name}")
+
+
+def _create_locked(tmp: Path) -> int:
+    """Create ``tmp`` (it must not exist) and hold an exclusive lock on it; return the fd.
+
+    The lock lives as long as the descriptor: closing it, or the writer's death, releases
+    it.
+    """
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    if fcntl is not None:
+        with contextlib.suppress(OSError):  # a file system without flock: the name guards
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    return fd
 
 
 def fsync_dir(directory: Path) -> None:
@@ -62,6 +121,7 @@ def atomic_path(final: Path) -> Iterator[Path]:
     """
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_path_for(final)
+    lock_fd = _create_locked(tmp)
     try:
         yield tmp
         fd = os.open(tmp, os.O_RDONLY)
@@ -74,6 +134,8 @@ def atomic_path(final: Path) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
+    finally:
+        os.close(lock_fd)
     fsync_dir(final.parent)
 
 
@@ -82,9 +144,13 @@ def write_temp(final: Path, write: Callable[[Path], None]) -> Path:
 
     The first half of :func:`atomic_path`, for callers that must decide later (under a
     lock) whether to :func:`publish` it. On an exception the temporary file is removed.
+
+    The temporary is locked while ``write`` runs; between the return and :func:`publish`
+    its name (this process's pid) keeps :func:`remove_stale_temps` away from it.
     """
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_path_for(final)
+    lock_fd = _create_locked(tmp)
     try:
         write(tmp)
         fd = os.open(tmp, os.O_RDONLY)
@@ -96,6 +162,8 @@ def write_temp(final: Path, write: Callable[[Path], None]) -> Path:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
+    finally:
+        os.close(lock_fd)
     return tmp
 
 
@@ -111,25 +179,123 @@ def atomic_write_bytes(final: Path, data: bytes) -> None:
         fh.write(data)
 
 
-def remove_stale_temps(root: Path) -> list[Path]:
-    """Delete temporary files left under ``root`` by a killed writer; return them.
+def _pid_alive(pid: int) -> bool:
+    """Whether a process of this pid exists on this host (another user's counts)."""
+    if pid <= 0:
+        return True  # not a pid a writer can have: never taken as dead
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    except OSError:  # pragma: no cover - e.g. a pid out of range
+        return False
+    return True
 
-    Only call this when no other process is writing to the store.
+
+def _abandoned(path: Path, now: float, max_age_s: float) -> bool:
+    """No live writer can own the temporary at ``path`` (see the module docstring)."""
+    owner = parse_temp_name(path.name)
+    if owner is not None and owner.is_this_host:
+        return not _pid_alive(owner.pid)
+    try:
+        age = now - path.lstat().st_mtime
+    except FileNotFoundError:
+        return False
+    return age > max_age_s
+
+
+def _unlink_if_unlocked(path: Path) -> bool:
+    """Remove ``path`` when nobody holds its lock, holding the lock while removing it."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0))
+    except FileNotFoundError:
+        return False
+    except OSError as err:
+        if err.errno != errno.ELOOP:  # a symlink: not ours to follow, remove the link
+            return False
+        path.unlink(missing_ok=True)
+        return True
+    try:
+        if fcntl is not None:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return False  # a live writer holds it
+            except OSError:  # pragma: no cover - a file system without flock
+                pass
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            return False
+        return True
+    finally:
+        os.close(fd)
+
+
+def remove_stale_temps(root: Path, *, max_age_s: float = STALE_AGE_S) -> list[Path]:
+    """Delete the temporary files under ``root`` that killed writers left; return them.
+
+    Safe while other processes write: a temporary is removed only when it is unlocked and
+    its writer is gone (pid not alive on this host) or, when that cannot be checked, it is
+    older than ``max_age_s`` [s].
     """
     removed: list[Path] = []
     if not root.exists():
         return removed
-    for path in root.rglob(f"{TEMP_MARK}*"):
-        with contextlib.suppress(FileNotFoundError):
-            path.unlink()
+    now = time.time()
+    for path in sorted(root.rglob(f"{TEMP_MARK}*")):
+        try:
+            if not stat.S_ISREG(path.lstat().st_mode) and not path.is_symlink():
+                continue
+        except FileNotFoundError:
+            continue
+        if _abandoned(path, now, max_age_s) and _unlink_if_unlocked(path):
             removed.append(path)
     return removed
 
 
+def regular_file_kind(mode: int) -> str:
+    """What a file of ``st_mode`` ``mode`` is, in words (``"regular file"``, ``"FIFO"``, ...)."""
+    for test, name in (
+        (stat.S_ISREG, "regular file"),
+        (stat.S_ISDIR, "directory"),
+        (stat.S_ISFIFO, "FIFO"),
+        (stat.S_ISCHR, "character device"),
+        (stat.S_ISBLK, "block device"),
+        (stat.S_ISSOCK, "socket"),
+    ):
+        if test(mode):
+            return name
+    return "special file"
+
+
 def sha256_file(path: Path) -> str:
-    """SHA-256 of a file's bytes (hex), reading it read-only in 1 MiB chunks."""
+    """SHA-256 of a file's bytes (hex), reading it read-only in 1 MiB chunks.
+
+    Opened without blocking and checked to be a regular file before any read, so that a
+    FIFO or a device (``/dev/zero`` behind a symlink) is refused instead of read for ever.
+
+    Raises
+    ------
+    StoreError
+        ``path`` is not a regular file.
+    OSError
+        It cannot be opened or read.
+    """
     digest = hashlib.sha256()
-    with path.open("rb") as fh:
-        while chunk := fh.read(_HASH_CHUNK_BYTES):
-            digest.update(chunk)
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            raise StoreError(
+                f"{path}: not a regular file (a {regular_file_kind(mode)}); only regular "
+                "files are read"
+            )
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            while chunk := fh.read(_HASH_CHUNK_BYTES):
+                digest.update(chunk)
+    finally:
+        os.close(fd)
     return digest.hexdigest()

@@ -3,15 +3,21 @@
 Tables
 ------
 ``runs``
-    One row per run (status ``ok``) and one per recording that could not be ingested
-    (status ``failed``, keyed ``failed:<source file>``): run id, campaign, controller, run
-    index, source file, its SHA-256, size [bytes] and mtime [ns], the fieldkit version that
-    ingested it, the ingest time (UTC, ISO 8601), the run metadata and quality flags as
-    JSON, the Parquet path relative to the store, the number of samples, whether the run is
-    usable, and the error message for failures.
+    One row per run (status ``ok``): run id, campaign, controller, run index, source file,
+    its SHA-256, size [bytes] and mtime [ns], the fieldkit version that ingested it, the
+    ingest time (UTC, ISO 8601), the run metadata and quality flags as JSON, the Parquet
+    path relative to the store, the number of samples and whether the run is usable.
 ``problems``
-    One row per finding: run id, channel (or topic), code, message, severity. Quality flags
-    of ok runs land here, as does the error of a failed recording.
+    One row per finding of a run: run id, channel (or topic), code, message, severity.
+``failures``
+    One row per recording that could not be ingested, keyed by its source file (its own
+    key space: no run id, whatever a recording calls itself, can reach these rows): source
+    file, SHA-256, size, mtime, fieldkit version, time, the channel at fault, a code and
+    the error message.
+
+Schema versions (SQLite's ``user_version``): version 1 keeps failures in ``runs`` under the
+run id ``failed:<source file>``; opening such a catalog moves them to ``failures`` (one
+transaction) and marks it version :data:`SCHEMA_VERSION`.
 
 The catalog is the store's truth: a run exists when its ``ok`` row exists. Every change of
 a run (its row and all its problems) is one SQLite transaction, committed only after the
@@ -39,7 +45,7 @@ from fieldkit.errors import StoreError
 BUSY_TIMEOUT_S = 60.0
 """How long a writer waits for another process's write transaction [s]."""
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 """Catalog schema version, kept in SQLite's ``user_version``."""
 
 _SCHEMA = """
@@ -73,6 +79,17 @@ CREATE TABLE IF NOT EXISTS problems (
     severity  TEXT NOT NULL
 );
 CREATE INDEX IF NOT EXISTS problems_run ON problems (run_id);
+CREATE TABLE IF NOT EXISTS failures (
+    source_file       TEXT PRIMARY KEY,
+    source_sha256     TEXT NOT NULL DEFAULT '',
+    source_size       INTEGER,
+    source_mtime_ns   INTEGER,
+    fieldkit_version  TEXT NOT NULL,
+    ingested_at       TEXT NOT NULL,
+    channel           TEXT NOT NULL DEFAULT '',
+    code              TEXT NOT NULL DEFAULT 'ingest_failed',
+    error             TEXT NOT NULL
+);
 """
 
 RUN_COLUMNS: tuple[str, ...] = (
@@ -99,6 +116,25 @@ RUN_COLUMNS: tuple[str, ...] = (
 PROBLEM_COLUMNS: tuple[str, ...] = ("run_id", "channel", "code", "message", "severity")
 """Columns of the ``problems`` table, in order."""
 
+FAILURE_COLUMNS: tuple[str, ...] = (
+    "source_file",
+    "source_sha256",
+    "source_size",
+    "source_mtime_ns",
+    "fieldkit_version",
+    "ingested_at",
+    "channel",
+    "code",
+    "error",
+)
+"""Columns of the ``failures`` table, in order."""
+
+_TABLES: dict[str, tuple[str, ...]] = {
+    "runs": RUN_COLUMNS,
+    "problems": PROBLEM_COLUMNS,
+    "failures": FAILURE_COLUMNS,
+}
+
 
 @dataclass(frozen=True)
 class CatalogRow:
@@ -120,7 +156,7 @@ class CatalogRow:
     meta_json: str
     quality_json: str
     status: str
-    """``"ok"`` or ``"failed"``."""
+    """``"ok"`` (schema version 1 also held ``"failed"`` rows; see :class:`Failure`)."""
     error: str = ""
     data_path: str = ""
     """Parquet file, relative to the store root (``""`` for failures)."""
@@ -151,6 +187,39 @@ class CatalogRow:
         data = dict(zip(RUN_COLUMNS, values, strict=True))
         data["usable"] = bool(data["usable"])
         return cls(**data)
+
+
+@dataclass(frozen=True)
+class Failure:
+    """One row of the ``failures`` table: a recording that could not be ingested."""
+
+    source_file: str
+    source_sha256: str
+    source_size: int | None
+    """Size of the source file [bytes]."""
+    source_mtime_ns: int | None
+    """Modification time of the source file [ns since the Unix epoch]."""
+    fieldkit_version: str
+    ingested_at: str
+    """Time of the attempt, UTC, ISO 8601."""
+    channel: str
+    """Topic or channel at fault, ``""`` when unknown."""
+    code: str
+    error: str
+
+    @property
+    def status(self) -> str:
+        """Always ``"failed"`` (the counterpart of :attr:`CatalogRow.status`)."""
+        return "failed"
+
+    def as_tuple(self) -> tuple[Any, ...]:
+        """Values in :data:`FAILURE_COLUMNS` order."""
+        return tuple(getattr(self, name) for name in FAILURE_COLUMNS)
+
+    @classmethod
+    def from_sql(cls, values: Sequence[Any]) -> Failure:
+        """Build from a ``SELECT`` of :data:`FAILURE_COLUMNS`."""
+        return cls(**dict(zip(FAILURE_COLUMNS, values, strict=True)))
 
 
 @dataclass(frozen=True)
@@ -192,13 +261,16 @@ class Catalog:
             ) from err
         with self.transaction() as conn:
             (version,) = conn.execute("PRAGMA user_version").fetchone()
-            if version == 0:
-                conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
-            elif version != SCHEMA_VERSION:
+            if version == 1:
+                _migrate_v1(conn)
+            elif version not in (0, SCHEMA_VERSION):
                 raise StoreError(
                     f"catalog {self.path}: schema version {version}, this fieldkit reads "
-                    f"version {SCHEMA_VERSION}; re-ingest into a new store"
+                    f"versions 1 to {SCHEMA_VERSION}; use the fieldkit that wrote it, or "
+                    "re-ingest into a new store"
                 )
+            if version != SCHEMA_VERSION:
+                conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 
     def __getstate__(self) -> dict[str, Any]:
         return {"path": self.path}
@@ -265,8 +337,8 @@ class Catalog:
     def upsert(self, row: CatalogRow, problems: Iterable[Problem]) -> None:
         """Insert or replace one run's row and all its problems in one transaction.
 
-        An ``ok`` row also removes the ``failed`` row of the same source file, which is
-        superseded.
+        An ``ok`` row also removes the failure recorded for the same source file, which
+        is superseded.
         """
         with self.transaction() as conn:
             self._write(conn, row, problems)
@@ -292,11 +364,13 @@ class Catalog:
     @staticmethod
     def _write(conn: sqlite3.Connection, row: CatalogRow, problems: Iterable[Problem]) -> None:
         placeholders = ", ".join("?" for _ in RUN_COLUMNS)
+        if row.status != "ok":
+            raise StoreError(
+                f"catalog: run {row.run_id!r} has status {row.status!r}; failures go to the "
+                "failures table (Catalog.record_failure)"
+            )
         conn.execute("DELETE FROM problems WHERE run_id = ?", (row.run_id,))
-        if row.status == "ok":
-            failed_id = failure_id(row.source_file)
-            conn.execute("DELETE FROM problems WHERE run_id = ?", (failed_id,))
-            conn.execute("DELETE FROM runs WHERE run_id = ?", (failed_id,))
+        conn.execute("DELETE FROM failures WHERE source_file = ?", (row.source_file,))
         conn.execute(
             f"INSERT OR REPLACE INTO runs ({', '.join(RUN_COLUMNS)}) VALUES ({placeholders})",
             row.as_tuple(),
@@ -306,6 +380,16 @@ class Catalog:
             "VALUES (?, ?, ?, ?, ?)",
             [(p.run_id, p.channel, p.code, p.message, p.severity) for p in problems],
         )
+
+    def record_failure(self, failure: Failure) -> None:
+        """Insert or replace the failure of one source file (one transaction)."""
+        placeholders = ", ".join("?" for _ in FAILURE_COLUMNS)
+        with self.transaction() as conn:
+            conn.execute(
+                f"INSERT OR REPLACE INTO failures ({', '.join(FAILURE_COLUMNS)}) "
+                f"VALUES ({placeholders})",
+                failure.as_tuple(),
+            )
 
     def delete(self, run_id: str) -> None:
         """Remove one run's row and its problems (one transaction)."""
@@ -347,6 +431,16 @@ class Catalog:
         sql += " ORDER BY campaign, controller, run_index, run_id"
         return [CatalogRow.from_sql(r) for r in self._query(sql, params)]
 
+    def failures(self, source_file: str | None = None) -> list[Failure]:
+        """Recorded failures (of one source file, or all), ordered by source file."""
+        sql = f"SELECT {', '.join(FAILURE_COLUMNS)} FROM failures"
+        params: list[Any] = []
+        if source_file is not None:
+            sql += " WHERE source_file = ?"
+            params.append(source_file)
+        sql += " ORDER BY source_file"
+        return [Failure.from_sql(r) for r in self._query(sql, params)]
+
     def problems(self, run_id: str | None = None) -> list[Problem]:
         """Problems of one run, or of all runs."""
         sql = "SELECT run_id, channel, code, message, severity FROM problems"
@@ -358,14 +452,33 @@ class Catalog:
         return [Problem(*r) for r in self._query(sql, params)]
 
     def to_pandas(self, table: str = "runs") -> pd.DataFrame:
-        """A whole table (``"runs"`` or ``"problems"``) as a DataFrame."""
-        if table not in ("runs", "problems"):
-            raise StoreError(f"catalog {self.path}: no table {table!r}; tables: runs, problems")
-        cols = RUN_COLUMNS if table == "runs" else PROBLEM_COLUMNS
-        rows = self._query(f"SELECT {', '.join(cols)} FROM {table}")
+        """A whole table (``"runs"``, ``"problems"`` or ``"failures"``) as a DataFrame."""
+        cols = _TABLES.get(table)
+        if cols is None:
+            raise StoreError(
+                f"catalog {self.path}: no table {table!r}; tables: {', '.join(_TABLES)}"
+            )
+        rows = self._query(f"SELECT {', '.join(cols)} FROM {table}")  # names from _TABLES
         return pd.DataFrame(rows, columns=list(cols))
 
 
-def failure_id(source_file: str) -> str:
-    """The ``runs.run_id`` under which a recording that failed to ingest is recorded."""
-    return f"failed:{source_file}"
+def _migrate_v1(conn: sqlite3.Connection) -> None:
+    """Move schema version 1's failure rows (``runs`` rows of status ``failed``) and their
+    problems to the ``failures`` table, inside the caller's transaction."""
+    legacy = conn.execute(
+        "SELECT run_id, source_file, source_sha256, source_size, source_mtime_ns, "
+        "fieldkit_version, ingested_at, error FROM runs WHERE status = 'failed'"
+    ).fetchall()
+    for run_id, src, sha, size, mtime, version, at, error in legacy:
+        first = conn.execute(
+            "SELECT channel, code FROM problems WHERE run_id = ? ORDER BY rowid LIMIT 1",
+            (run_id,),
+        ).fetchone()
+        channel, code = first if first else ("", "ingest_failed")
+        conn.execute(
+            f"INSERT OR REPLACE INTO failures ({', '.join(FAILURE_COLUMNS)}) "
+            f"VALUES ({', '.join('?' for _ in FAILURE_COLUMNS)})",
+            (src, sha or "", size, mtime, version, at, channel, code, error),
+        )
+        conn.execute("DELETE FROM problems WHERE run_id = ?", (run_id,))
+        conn.execute("DELETE FROM runs WHERE run_id = ?", (run_id,))

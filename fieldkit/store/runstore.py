@@ -25,12 +25,18 @@ never describes the new bytes. A kill between the rename and the commit leaves a
 file the catalog does not know yet (an *orphan*, harmless, completed by re-running ingest).
 ``put`` is safe to call from many processes at once and to retry (a Dask task that dies
 and is re-run leaves one run, not two).
+
+Names: a run id, campaign and controller are 1 to :data:`MAX_NAME_CHARS` characters of
+:data:`NAME_CHARACTERS` in ``/``-separated parts (no empty part, no ``.`` or ``..``, no
+part starting or ending with a space); :func:`validate_run_name` checks them before
+anything is written. Failures live in the catalog's own table, keyed by source file.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -45,7 +51,7 @@ from fieldkit._version import __version__
 from fieldkit.errors import StoreError
 from fieldkit.run import QualityFlag, Run, RunMeta
 from fieldkit.store.atomic import TEMP_MARK, publish, remove_stale_temps, write_temp
-from fieldkit.store.catalog import Catalog, CatalogRow, Problem, failure_id
+from fieldkit.store.catalog import Catalog, CatalogRow, Failure, Problem
 
 PART_NAME = "part-0.parquet"
 """File name of a run's table inside its partition directory."""
@@ -58,6 +64,49 @@ UNITS_KEY = b"fieldkit.units"
 QUALITY_KEY = b"fieldkit.quality"
 VERSION_KEY = b"fieldkit.version"
 _PUT_ATTEMPTS = 5
+
+MAX_NAME_CHARS = 128
+"""Longest run id, campaign or controller name [characters]: its partition directory name
+stays within the 255 bytes of common file systems."""
+NAME_CHARACTERS = "letters A-Z a-z, digits, space and _ . - + @ ~ , = (parts joined by /)"
+"""The characters a run id, campaign or controller may hold, in words."""
+_NAME_CHAR = re.compile(r"[A-Za-z0-9 _.+@~,=/-]")
+_INT64_MAX = 2**63 - 1
+
+
+def validate_run_name(kind: str, value: object) -> str:
+    """Return ``value`` when it is a valid run id, campaign or controller name.
+
+    ``kind`` names what is checked in the message (``"run id"``, ``"campaign"``, ...).
+
+    Raises
+    ------
+    StoreError
+        Not a string, empty, too long, a character outside :data:`NAME_CHARACTERS`, or an
+        empty, ``.``/``..`` or space-padded part.
+    """
+
+    def bad(why: str) -> StoreError:
+        return StoreError(
+            f"{kind} {value!r} is not valid: {why} (allowed: 1-{MAX_NAME_CHARS} characters "
+            f"of {NAME_CHARACTERS})"
+        )
+
+    if not isinstance(value, str):
+        raise bad(f"a {type(value).__name__}, not a string")
+    if not value:
+        raise bad("empty")
+    if len(value) > MAX_NAME_CHARS:
+        raise bad(f"{len(value)} characters")
+    for ch in value:
+        if not _NAME_CHAR.fullmatch(ch):
+            raise bad(f"character {ch!r} is not allowed")
+    for part in value.split("/"):
+        if part in ("", ".", ".."):
+            raise bad(f"part {part!r} between slashes")
+        if part != part.strip(" "):
+            raise bad(f"part {part!r} starts or ends with a space")
+    return value
 
 
 def _segment(name: str, value: str) -> str:
@@ -213,10 +262,18 @@ class RunStore:
         Raises
         ------
         StoreError
-            The run id is already held from another source file that still exists, or the
-            write failed.
+            A name is not valid (:func:`validate_run_name`), the run id is already held
+            from another source file that still exists, or the write failed.
         """
         meta = run.meta
+        validate_run_name("run id", meta.run_id)
+        validate_run_name("campaign", meta.campaign)
+        validate_run_name("controller", meta.controller)
+        if not -_INT64_MAX <= meta.run_index <= _INT64_MAX:
+            raise StoreError(
+                f"run {meta.run_id!r}: run index {meta.run_index} does not fit the catalog's "
+                "64-bit integers; give the recording a smaller run_index"
+            )
         if (source_size is None or source_mtime_ns is None) and meta.source_file:
             try:
                 st = os.stat(meta.source_file)
@@ -308,12 +365,13 @@ class RunStore:
         source_sha256: str = "",
         channel: str = "",
         code: str = "ingest_failed",
-    ) -> CatalogRow:
+    ) -> Failure:
         """Record in the catalog that a recording could not be ingested.
 
-        The row is keyed ``failed:<source file>`` (status ``failed``); the error also goes
-        to ``problems`` with ``channel`` (the topic at fault, if known). A later successful
-        ingest of the same file removes it.
+        The failure goes to the catalog's ``failures`` table, keyed by the source file
+        (replacing any failure already recorded for that file), with ``channel`` (the topic
+        at fault, if known) and ``code``. A later successful ingest of the same file
+        removes it. Runs are never touched, whatever their ids.
         """
         src = str(source)
         try:
@@ -322,25 +380,19 @@ class RunStore:
         except OSError:
             size, mtime = None, None
         message = str(error) if str(error) else type(error).__name__
-        run_id = failure_id(src)
-        row = CatalogRow(
-            run_id=run_id,
-            campaign=None,
-            controller=None,
-            run_index=None,
+        failure = Failure(
             source_file=src,
             source_sha256=source_sha256,
             source_size=size,
             source_mtime_ns=mtime,
             fieldkit_version=__version__,
             ingested_at=datetime.now(UTC).isoformat(timespec="seconds"),
-            meta_json="{}",
-            quality_json="[]",
-            status="failed",
+            channel=channel,
+            code=code,
             error=message,
         )
-        self.catalog.upsert(row, [Problem(run_id, channel, code, message, "error")])
-        return row
+        self.catalog.record_failure(failure)
+        return failure
 
     # --- reads -----------------------------------------------------------------------
     def current(self, source_sha256: str) -> CatalogRow | None:
@@ -366,9 +418,9 @@ class RunStore:
         if row is None or row.status != "ok":
             held = [r.run_id for r in self.catalog.rows(status="ok")]
             shown = ", ".join(held[:10]) + (" ..." if len(held) > 10 else "")
-            why = f"failed to ingest: {row.error}" if row is not None else "is not in the store"
             raise StoreError(
-                f"store {self.root}: run {run_id!r} {why}; runs held: {shown or 'none'}"
+                f"store {self.root}: run {run_id!r} is not in the store; runs held: "
+                f"{shown or 'none'}"
             )
         path = self.root / row.data_path
         try:
@@ -404,9 +456,9 @@ class RunStore:
         rows = self.catalog.rows(status="ok", campaign=campaign, controller=controller)
         return [RunMeta.from_dict(r.meta) for r in rows if r.usable or not usable_only]
 
-    def failures(self) -> list[CatalogRow]:
-        """The recordings that could not be ingested."""
-        return self.catalog.rows(status="failed")
+    def failures(self) -> list[Failure]:
+        """The recordings that could not be ingested, ordered by source file."""
+        return self.catalog.failures()
 
     def dataset(self) -> Any:
         """All runs as one ``pyarrow.dataset.Dataset`` with Hive partition columns
@@ -417,7 +469,8 @@ class RunStore:
 
     # --- maintenance -----------------------------------------------------------------
     def remove_stale_temps(self) -> list[Path]:
-        """Delete temporary files left by a killed writer (only while nobody writes)."""
+        """Delete the temporary files killed writers left; safe while others write
+        (:func:`fieldkit.store.atomic.remove_stale_temps`)."""
         return remove_stale_temps(self.runs_dir)
 
     def verify(self) -> StoreCheck:

@@ -20,7 +20,7 @@ from fieldkit import __version__
 from fieldkit.errors import StoreError
 from fieldkit.run import QualityFlag, Run, RunMeta
 from fieldkit.store import RunStore, run_from_arrow, run_to_arrow
-from fieldkit.store.atomic import TEMP_MARK
+from fieldkit.store.atomic import STALE_AGE_S, TEMP_MARK
 
 
 def make_run(
@@ -100,6 +100,8 @@ def test_hive_layout_reads_as_one_dataset(tmp_path: Path) -> None:
     # a stray temporary file, as a killed writer leaves, must be invisible to readers
     stray = store.path_for(make_run(0).meta).with_name(f"{TEMP_MARK}dead-part-0.parquet")
     stray.write_bytes(b"PAR1 half written")
+    hour_ago = time.time() - 2 * STALE_AGE_S  # no writer in its name: stale by its age
+    os.utime(stray, (hour_ago, hour_ago))
     table = ds.dataset(store.runs_dir, format="parquet", partitioning="hive").to_table()
     df = table.to_pandas()
     assert len(df) == 6 * 400
@@ -175,17 +177,15 @@ def test_failure_rows_and_supersession(tmp_path: Path) -> None:
     store.record_failure(src, "bad CRC in chunk 3 (topic /imu)", channel="/imu")
     [failed] = store.failures()
     assert failed.status == "failed"
-    assert failed.run_id == f"failed:{src}"
+    assert failed.source_file == src
     assert "bad CRC" in failed.error
-    assert [(p.channel, p.severity) for p in store.catalog.problems(failed.run_id)] == [
-        ("/imu", "error")
-    ]
-    with pytest.raises(StoreError, match="failed to ingest: bad CRC"):
-        store.get(failed.run_id)
+    assert (failed.channel, failed.code) == ("/imu", "ingest_failed")
+    assert store.catalog.problems() == []  # failures have their own table
+    with pytest.raises(StoreError, match="is not in the store"):
+        store.get(f"failed:{src}")
     assert store.runs() == []
     store.put(make_run(0))  # the file was fixed and re-ingested: failure superseded
     assert store.failures() == []
-    assert store.catalog.problems(failed.run_id) == []
 
 
 def test_get_unknown_lists_held_runs(tmp_path: Path) -> None:
@@ -222,8 +222,12 @@ def test_catalog_tables_as_pandas(tmp_path: Path) -> None:
     store.put(make_run(0, quality=[QualityFlag("gap", "/imu", "x")]))
     store.record_failure("/x.mcap", "empty file")
     runs = store.catalog.to_pandas("runs")
-    assert sorted(runs["status"]) == ["failed", "ok"]
-    assert list(store.catalog.to_pandas("problems")["code"]) == ["gap", "ingest_failed"]
+    assert list(runs["status"]) == ["ok"]
+    assert list(store.catalog.to_pandas("problems")["code"]) == ["gap"]
+    failures = store.catalog.to_pandas("failures")
+    assert list(failures[["source_file", "code", "error"]].itertuples(index=False)) == [
+        ("/x.mcap", "ingest_failed", "empty file")
+    ]
     with pytest.raises(StoreError, match="no table 'x'"):
         store.catalog.to_pandas("x")
 
