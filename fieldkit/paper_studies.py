@@ -15,7 +15,6 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
-from importlib import resources
 from multiprocessing import get_context
 from pathlib import Path
 from typing import TYPE_CHECKING, TypeVar
@@ -152,7 +151,9 @@ class Fig8Curves:
 def default_fig8_path() -> Path:
     """The committed Fig. 8 result shipped with fieldkit (``fieldkit study fig8`` writes
     it)."""
-    return Path(str(resources.files("fieldkit") / "data" / "studies" / "fig8.json"))
+    from fieldkit._data import data_path
+
+    return data_path("studies", "fig8.json")
 
 
 def compute_fig8(seeds: Sequence[int] = (0, 1, 2, 3, 4), actuator: str = "ideal") -> Fig8Curves:

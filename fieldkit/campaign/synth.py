@@ -14,7 +14,13 @@ planned faults, and writes ``<controller>-<index:02d>.mcap``. Beside the recordi
   recording) at ``[recording] truth_rate_hz``, for observer-accuracy and metric checks.
 
 Trial order is the plan's (``blocked``: 20 runs of a controller in a row as in the paper,
-or ``interleaved``). Runs are independent once drawn, so they run in a process pool.
+or ``interleaved``). Runs are independent once drawn, so they run as tasks of a
+:mod:`fieldkit.cluster` executor (a local process pool by default).
+
+All or nothing: the campaign is written into a hidden sibling directory
+(``.<name>.fktmp-*``) that takes the place of ``out_dir`` only once every file is complete;
+a failed or interrupted campaign leaves ``out_dir`` as it was (a killed process can leave
+that hidden sibling, never a half-written campaign).
 Same plan and seed, same bytes in every file: the MCAP carries no wall-clock time (its
 attachment's create time is the first log time for synthetic runs), zstd is deterministic,
 the manifest's JSON has sorted keys and no timing.
@@ -22,16 +28,19 @@ the manifest's JSON has sorted keys and no timing.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import math
-import multiprocessing
 import os
+import re
+import secrets
+import shutil
 import time
-from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -46,6 +55,9 @@ from fieldkit.plant.signals import CORNERS, D_ALPHA1, D_ALPHA2, D_BETA, D_MODE
 from fieldkit.recording import schemas
 from fieldkit.recording.model import MessageStream, Recording
 from fieldkit.sensors import SensorTruth, sensor_set
+
+if TYPE_CHECKING:
+    from fieldkit.cluster.executor import Executor
 
 TABLE6_PASSIVE: tuple[float, float, float] = (1.831, 0.923, 0.358)
 """Table 6, passive field RMS: body [m/s^2], pitch [rad/s^2], roll [rad/s^2]."""
@@ -69,6 +81,11 @@ OIL_SENSOR_NOISE_K = 0.05
 LOG_LATENCY_NS = 500_000
 """Delay from a slow stream's stamp to its log time [ns]."""
 SUFFIX = {"mcap": ".mcap", "rosbag2": "", "rosbag1": ".bag", "csv": ".csv"}
+_OUTPUT_RE = re.compile(
+    r"^(campaign\.toml|manifest\.json|\.manifest\.json\.tmp|truth"
+    r"|.+-\d{2,}(\.mcap|\.bag|\.csv|\.csv\.json)?)$"
+)
+"""Names of what a campaign writes into its directory (plan, manifest, truth, runs)."""
 
 
 # --- one run -----------------------------------------------------------------------------
@@ -341,10 +358,6 @@ def run_one(plan: CampaignPlan, spec: RunSpec, out_dir: str | Path) -> dict[str,
     }
 
 
-def _task(args: tuple[CampaignPlan, RunSpec, str]) -> dict[str, Any]:
-    return run_one(*args)
-
-
 def _resolve(plan: CampaignPlan | str | Path | None) -> CampaignPlan:
     if plan is None:
         return default_plan()
@@ -359,9 +372,11 @@ def simulate_campaign(
     seed: int | None = None,
     runs: int | None = None,
     workers: int | None = None,
+    *,
+    progress: bool | None = None,
 ) -> CampaignSummary:
     """Simulate a whole campaign into ``out_dir`` (the ``fieldkit campaign simulate``
-    command).
+    command), all or nothing (see the module docstring).
 
     Parameters
     ----------
@@ -378,6 +393,8 @@ def simulate_campaign(
         simulated; faults planned on later runs are dropped).
     workers
         Processes in the pool; None uses ``min(2, cpu count)``; 1 runs in this process.
+    progress
+        Show a progress bar on stderr; None: when stderr is a terminal.
 
     Returns
     -------
@@ -390,22 +407,116 @@ def simulate_campaign(
     FieldkitError
         A run failed (the message names it).
     """
+    from fieldkit.cluster.executor import ProcessExecutor, SerialExecutor
+
     n_workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     if n_workers < 1:
         raise ParameterError(f"simulate_campaign: workers = {workers} must be >= 1")
+    p = _resolve(plan)  # a bad plan fails here, before anything is written
+    n_runs = len(p.runs.controllers) * (p.runs.runs_per_controller if runs is None else runs)
+    # the same tasks on the same executors as ``--cluster``: identical bytes either way
+    ex: Executor = (
+        SerialExecutor()
+        if n_workers == 1 or n_runs <= 1
+        else ProcessExecutor(min(n_workers, n_runs))
+    )
+    with ex:
+        return simulate_into(ex, p, out_dir, seed, runs, progress=progress)
+
+
+def simulate_into(
+    executor: Executor | None,
+    plan: CampaignPlan | str | Path | None,
+    out_dir: str | Path,
+    seed: int | None = None,
+    runs: int | None = None,
+    *,
+    progress: bool | None = None,
+) -> CampaignSummary:
+    """Simulate a campaign with one task per run on ``executor`` (None: this process) into
+    ``out_dir``, all or nothing: :func:`simulate_campaign` and
+    :func:`fieldkit.cluster.simulate_on` both run this.
+
+    Raises
+    ------
+    FieldkitError
+        A run failed (the message names it and says that ``out_dir`` was left as it was).
+    """
+    from fieldkit.cluster.executor import map_runs
+    from fieldkit.cluster.tasks import SimulateItem, simulate_task
+    from fieldkit.progress import run_progress
+
     tic = time.perf_counter()
-    p, specs = prepare_campaign(plan, out_dir, seed, runs)
-    jobs = [(p, s, str(out_dir)) for s in specs]
-    if n_workers == 1 or len(jobs) == 1:
-        entries = [_task(j) for j in jobs]
-    else:
-        # forkserver: workers fork from a clean single-threaded server that has imported
-        # fieldkit once (fork from this process could inherit its threads' locks).
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["fieldkit.campaign.synth"])
-        with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as pool:
-            entries = list(pool.map(_task, jobs, chunksize=1))
-    return write_manifest(p, out_dir, entries, time.perf_counter() - tic)
+    out = Path(out_dir)
+    with _staged(out.absolute()) as stage:
+        p, specs = prepare_campaign(plan, stage, seed, runs)
+        items = [SimulateItem(p, s, str(stage)) for s in specs]
+        with run_progress([s.run_id for s in specs], "simulate", enabled=progress) as done:
+            entries = map_runs(executor, simulate_task, items, on_done=done)
+        summary = write_manifest(p, stage, entries, time.perf_counter() - tic)
+    return replace(summary, out_dir=out)
+
+
+@contextlib.contextmanager
+def _staged(out: Path) -> Iterator[Path]:
+    """A fresh hidden sibling of ``out`` to write a campaign into; it becomes ``out`` when
+    the block completes and is removed when the block fails."""
+    if out.exists() and not out.is_dir():
+        raise ParameterError(
+            f"campaign directory {out} exists and is not a directory; give a new or an "
+            "existing campaign directory"
+        )
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        stage = out.parent / f".{out.name}.fktmp-{secrets.token_hex(4)}"
+        stage.mkdir()
+    except OSError as err:
+        raise ParameterError(
+            f"cannot create the campaign directory {out}: {err.strerror or err}; check that "
+            f"{out.parent} is a writable folder"
+        ) from err
+    existed = out.exists()
+    try:
+        yield stage
+    except FieldkitError as err:
+        shutil.rmtree(stage, ignore_errors=True)
+        left = f"{out} is as it was" if existed else f"{out} was not created"
+        raise type(err)(f"{err} (nothing was written: {left})") from err
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    _publish(stage, out)
+
+
+def _publish(stage: Path, out: Path) -> None:
+    """Put the complete campaign ``stage`` in the place of ``out``.
+
+    A missing or empty ``out`` is replaced by one rename. An existing campaign is swapped
+    out whole; entries of it that no campaign writes (a README, a store) move into the new
+    one, so nothing but the old campaign's own files is removed.
+    """
+    try:
+        os.rename(stage, out)  # atomic; replaces an empty directory too
+        return
+    except OSError as err:
+        if err.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+            raise RecordingError(
+                f"cannot move the finished campaign {stage} to {out}: {err.strerror or err}; "
+                f"the campaign is complete in {stage}"
+            ) from err
+    old = out.parent / f".{out.name}.fkold-{secrets.token_hex(4)}"
+    try:
+        os.rename(out, old)
+        os.rename(stage, out)
+        for entry in old.iterdir():
+            if not _OUTPUT_RE.match(entry.name):
+                os.rename(entry, out / entry.name)
+    except OSError as err:
+        raise RecordingError(
+            f"cannot replace the campaign in {out} by the finished one in {stage}: "
+            f"{err.strerror or err}; the previous campaign is in {old}"
+        ) from err
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def prepare_campaign(

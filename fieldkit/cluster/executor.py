@@ -17,6 +17,15 @@ executor                   when
                            ``--scheduler tcp://HOST:PORT`` (an existing cluster)
 =========================  ==========================================================
 
+Identical results. Every executor runs each task under the same thread settings
+(:func:`task_threads`: one BLAS/OpenMP thread, one numba thread), the serial one in this
+process included: with several BLAS threads OpenBLAS may pick other kernels and block
+orders for the observer's and the controllers' linear algebra (``scipy.linalg``), and the
+last bits of a result would then depend on where it ran. Pool workers are started by
+``spawn`` (:func:`pool_context`; a local Dask cluster's nannies spawn theirs too), which
+gives each worker this process's ``sys.path``, so a worker imports the ``fieldkit`` this
+process imported whatever folder it runs in.
+
 Failures. A task that raises a :class:`~fieldkit.errors.FieldkitError` fails the map with
 that error as it is (its message names the file or run). A worker process that dies (out of
 memory, killed, a crash in compiled code) is not an error of the task: the process pool is
@@ -35,14 +44,17 @@ Examples
 from __future__ import annotations
 
 import abc
+import contextlib
+import functools
 import importlib
 import logging
 import multiprocessing
 import os
 import re
+import sys
 import uuid
-from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from types import TracebackType
 from typing import Any, TypeVar
@@ -60,6 +72,10 @@ CONNECT_TIMEOUT_S = 10.0
 """How long to wait for a scheduler or a local cluster's workers [s]."""
 LOOPBACK = "127.0.0.1"
 """Interface a local cluster listens on (never reachable from another machine)."""
+TASK_THREADS = 1
+"""BLAS/OpenMP and numba threads a task runs with, on every executor."""
+OnDone = Callable[[int], None]
+"""Called in this process with an item's index when its task has finished (progress)."""
 _SCHEDULER_RE = re.compile(r"^(tcp|tls)://(\[[0-9a-fA-F:]+\]|[A-Za-z0-9.\-]+):(\d{1,5})$")
 _CLUSTER_RE = re.compile(r"^local:(\d+)$")
 
@@ -82,8 +98,45 @@ def _distributed() -> Any:
 
 
 def _describe(item: Any) -> str:
-    text = repr(item)
+    """An item as an error message names it: its ``str`` (tasks' items define a short one),
+    cut to 120 characters."""
+    text = str(item)
     return text if len(text) <= 120 else text[:117] + "..."
+
+
+@contextlib.contextmanager
+def task_threads(n: int = TASK_THREADS) -> Iterator[None]:
+    """Run the body with ``n`` BLAS/OpenMP threads (every loaded BLAS, numpy's and scipy's:
+    both are loaded first so that neither escapes the limit) and, where numba's parallel
+    layer is running, ``n`` numba threads; the previous settings are restored afterwards.
+
+    Every executor runs each task inside it, so a task's result does not depend on the
+    executor or on the thread settings of the process it runs in.
+    """
+    import numpy as np  # noqa: F401 - loads numpy's BLAS before the limit is set
+    import scipy.linalg  # noqa: F401 - and scipy's
+
+    threadpoolctl: Any = importlib.import_module("threadpoolctl")
+    numba_before: int | None = None
+    if "numba" in sys.modules:
+        from numba.np.ufunc import parallel as numba_parallel
+
+        if numba_parallel._is_initialized:  # never start numba's thread pool just for this
+            numba: Any = sys.modules["numba"]
+            numba_before = int(numba.get_num_threads())
+            numba.set_num_threads(min(n, numba_before))
+    try:
+        with threadpoolctl.threadpool_limits(limits=n):
+            yield
+    finally:
+        if numba_before is not None:
+            sys.modules["numba"].set_num_threads(numba_before)
+
+
+def _pinned(fn: Callable[[T], R], item: T) -> R:
+    """``fn(item)`` under :func:`task_threads` (what every executor runs)."""
+    with task_threads():
+        return fn(item)
 
 
 def _task_failed(fn: Callable[..., Any], index: int, item: Any, err: BaseException) -> Exception:
@@ -113,11 +166,15 @@ class Executor(abc.ABC):
         """Tasks that run at the same time."""
 
     @abc.abstractmethod
-    def map(self, fn: Callable[[T], R], items: Sequence[T]) -> list[R]:
-        """``[fn(item) for item in items]``, computed by the workers.
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], *, on_done: OnDone | None = None
+    ) -> list[R]:
+        """``[fn(item) for item in items]``, computed by the workers, each task under
+        :func:`task_threads`.
 
         ``fn`` must be importable by the workers (a module-level function) and ``items``
-        picklable.
+        picklable. ``on_done(i)`` is called here as each item's task finishes (in the
+        order they finish; a progress bar).
 
         Raises
         ------
@@ -153,29 +210,34 @@ class SerialExecutor(Executor):
     def __init__(self) -> None:
         super().__init__(1)
 
-    def map(self, fn: Callable[[T], R], items: Sequence[T]) -> list[R]:
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], *, on_done: OnDone | None = None
+    ) -> list[R]:
         out: list[R] = []
         for i, item in enumerate(items):
             try:
-                out.append(fn(item))
+                out.append(_pinned(fn, item))
             except Exception as err:
                 failure = _task_failed(fn, i, item, err)
                 if failure is err:
                     raise
                 raise failure from err
+            if on_done is not None:
+                on_done(i)
         return out
 
 
-def _pool_context() -> Any:
-    # forkserver: workers fork from a clean single-threaded server (forking this process
-    # could inherit the locks of its threads, e.g. a Dask client's); spawn where forkserver
-    # does not exist. The server preloads only this light module: a task's own imports
-    # (numba, the plant) happen once per worker, on its first task.
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["fieldkit.cluster.executor"])
-        return ctx
-    return multiprocessing.get_context("spawn")  # pragma: no cover - not Linux
+def pool_context() -> Any:
+    """The ``multiprocessing`` context of every fieldkit process pool: ``spawn``.
+
+    A spawned worker starts a fresh interpreter (no locks inherited from this process's
+    threads, e.g. a Dask client's) and takes this process's ``sys.path`` and working
+    directory before it unpickles its first task, so it imports the same ``fieldkit``
+    package as this process. A ``forkserver`` server imports its preloaded modules with
+    its current directory first on ``sys.path``, and every worker forked from it keeps
+    them: a folder named ``fieldkit`` in that directory would shadow the package there.
+    """
+    return multiprocessing.get_context("spawn")
 
 
 SINGLE_THREAD_ENV: tuple[str, ...] = (
@@ -217,17 +279,22 @@ class ProcessExecutor(Executor):
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=_pool_context(), initializer=_single_threaded
+                max_workers=self.workers, mp_context=pool_context(), initializer=_single_threaded
             )
         return self._pool
 
-    def map(self, fn: Callable[[T], R], items: Sequence[T]) -> list[R]:
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], *, on_done: OnDone | None = None
+    ) -> list[R]:
         results: dict[int, R] = {}
         pending = list(range(len(items)))
         for attempt in range(self.retries + 1):
             pool = self._get_pool()
-            futures: dict[int, Future[R]] = {i: pool.submit(fn, items[i]) for i in pending}
-            wait(futures.values())
+            futures: dict[int, Future[R]] = {i: pool.submit(_pinned, fn, items[i]) for i in pending}
+            index = {fut: i for i, fut in futures.items()}
+            for fut in as_completed(futures.values()):
+                if on_done is not None and fut.exception() is None:
+                    on_done(index[fut])
             broken = False
             for i, fut in futures.items():  # item order: the first failure is deterministic
                 err = fut.exception()
@@ -374,7 +441,9 @@ class DaskExecutor(Executor):
         pids: dict[str, int] = self.client.run(os.getpid)
         return pids
 
-    def map(self, fn: Callable[[T], R], items: Sequence[T]) -> list[R]:
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], *, on_done: OnDone | None = None
+    ) -> list[R]:
         dist = _distributed()
         if not items:
             return []
@@ -383,11 +452,15 @@ class DaskExecutor(Executor):
         # pure=False semantics with readable keys: a second map of the same items (say, a
         # re-ingest) runs again instead of reusing the first one's results.
         futures = self.client.map(
-            fn, list(items), key=[f"{name}-{token}-{i}" for i in range(len(items))],
+            functools.partial(_pinned, fn), list(items),
+            key=[f"{name}-{token}-{i}" for i in range(len(items))],
             retries=self.retries, pure=False,
         )  # fmt: skip
         try:
-            dist.wait(futures)
+            index = {fut.key: i for i, fut in enumerate(futures)}
+            for fut in dist.as_completed(futures):
+                if on_done is not None and fut.status == "finished":
+                    on_done(index[fut.key])
             out: list[R] = []
             for i, fut in enumerate(futures):
                 if fut.status == "error":
@@ -505,6 +578,13 @@ def executor_from_options(
     return ProcessExecutor(workers, retries=retries)
 
 
-def map_runs(executor: Executor | None, fn: Callable[[T], R], items: Sequence[T]) -> list[R]:
-    """``fn`` over ``items`` on ``executor`` (None: this process); results in item order."""
-    return (executor or SerialExecutor()).map(fn, items)
+def map_runs(
+    executor: Executor | None,
+    fn: Callable[[T], R],
+    items: Sequence[T],
+    *,
+    on_done: OnDone | None = None,
+) -> list[R]:
+    """``fn`` over ``items`` on ``executor`` (None: this process); results in item order.
+    ``on_done(i)`` is called here as item ``i`` finishes (see :meth:`Executor.map`)."""
+    return (executor or SerialExecutor()).map(fn, items, on_done=on_done)

@@ -2,11 +2,11 @@
 
 :func:`store_fingerprint` hashes every visible file under ``runs/`` (path relative to the
 store and SHA-256 of its bytes) and the catalog's *content*: the ``runs`` rows sorted by run
-id and the ``problems`` rows sorted, each as canonical JSON. Left out, because they are not
-results but facts about the write: the ``ingested_at`` column (the wall-clock time of the
-commit) and SQLite's page layout and row order (which follow the order the workers happened
-to commit in). Two stores with the same fingerprint hold the same runs, byte for byte, with
-the same catalog rows.
+id, the ``problems`` and the ``failures`` rows sorted, each as canonical JSON. Left out,
+because they are not results but facts about the write: the ``ingested_at`` column (the
+wall-clock time of the commit) and SQLite's page layout and row order (which follow the
+order the workers happened to commit in). Two stores with the same fingerprint hold the
+same runs, byte for byte, with the same catalog rows.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def _canonical(rows: list[tuple[Any, ...]], columns: tuple[str, ...]) -> list[st
 def store_fingerprint(store: RunStore | str | Path) -> StoreFingerprint:
     """The fingerprint of a store (read-only)."""
     from fieldkit.store.atomic import TEMP_MARK, sha256_file
-    from fieldkit.store.catalog import PROBLEM_COLUMNS, RUN_COLUMNS
+    from fieldkit.store.catalog import FAILURE_COLUMNS, PROBLEM_COLUMNS, RUN_COLUMNS
     from fieldkit.store.runstore import RunStore
 
     st = store if isinstance(store, RunStore) else RunStore(store)
@@ -74,9 +74,13 @@ def store_fingerprint(store: RunStore | str | Path) -> StoreFingerprint:
         if p.is_file() and not p.name.startswith(TEMP_MARK)
     }
     runs = st.catalog.to_pandas("runs")
-    problems = st.catalog.to_pandas("problems")
+    tables = (
+        ("runs", runs, RUN_COLUMNS),
+        ("problems", st.catalog.to_pandas("problems"), PROBLEM_COLUMNS),
+        ("failures", st.catalog.to_pandas("failures"), FAILURE_COLUMNS),
+    )
     h = hashlib.sha256()
-    for name, frame, cols in (("runs", runs, RUN_COLUMNS), ("problems", problems, PROBLEM_COLUMNS)):
+    for name, frame, cols in tables:
         rows = [tuple(_plain(v) for v in r) for r in frame.itertuples(index=False)]
         for line in _canonical(rows, cols):
             h.update(f"{name}\0{line}\n".encode())

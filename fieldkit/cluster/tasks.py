@@ -69,6 +69,9 @@ class SimulateItem:
     spec: RunSpec
     out_dir: str
 
+    def __str__(self) -> str:
+        return f"run {self.spec.run_id} of campaign {self.out_dir}"
+
 
 def simulate_task(item: SimulateItem) -> dict[str, Any]:
     """Simulate, record and write one run (:func:`fieldkit.campaign.synth.run_one`); its
@@ -108,21 +111,23 @@ def simulate_on(
     out_dir: str | Path,
     seed: int | None = None,
     runs: int | None = None,
+    *,
+    progress: bool | None = None,
 ) -> CampaignSummary:
     """:func:`fieldkit.campaign.simulate_campaign` with its runs on ``executor``
-    (``fieldkit campaign simulate --cluster/--scheduler``); the same bytes in every file.
+    (``fieldkit campaign simulate --cluster/--scheduler``); the same bytes in every file,
+    all or nothing (:func:`fieldkit.campaign.synth.simulate_into`).
 
     Parameters
     ----------
     executor
         Where the runs are simulated (None: this process).
-    plan, out_dir, seed, runs
+    plan, out_dir, seed, runs, progress
         As for :func:`fieldkit.campaign.simulate_campaign`.
     """
-    tic = time.perf_counter()
-    p, items = prepare_campaign(plan, out_dir, seed, runs)
-    entries = map_runs(executor, simulate_task, items)
-    return finish_campaign(p, out_dir, entries, time.perf_counter() - tic)
+    from fieldkit.campaign.synth import simulate_into
+
+    return simulate_into(executor, plan, out_dir, seed, runs, progress=progress)
 
 
 # --- ingest ------------------------------------------------------------------------------
@@ -134,6 +139,9 @@ class IngestItem:
     store_root: str
     channel_map: ChannelMap | None = None
     options: IngestOptions | None = None
+
+    def __str__(self) -> str:
+        return f"recording {self.path}"
 
 
 def ingest_task(item: IngestItem) -> IngestReport:
@@ -181,21 +189,25 @@ def ingest_on(
     BatchReport
         Reports in the order of the recordings (sorted, for a directory).
     """
-    from fieldkit.ingest.batch import BatchReport, find_recordings
+    from fieldkit.ingest.batch import BatchReport, Ignored, remove_stale_temps, scan_recordings
     from fieldkit.recording.channelmap import ChannelMap
 
     t0 = time.perf_counter()
+    ignored: list[Ignored] = []
     if isinstance(recordings, str | Path):
-        paths = find_recordings(recordings)
+        paths, ignored = scan_recordings(recordings)
     else:
         paths = [Path(p) for p in recordings]
     if isinstance(channel_map, str | Path):
         channel_map = ChannelMap.load(channel_map)
+    removed, removed_bytes = remove_stale_temps(store)
     root = str(store.root.absolute())
     items = [IngestItem(str(Path(p).absolute()), root, channel_map, options) for p in paths]
     reports = map_runs(executor, ingest_task, items)
     workers = executor.workers if executor is not None else 1
-    return BatchReport(list(reports), time.perf_counter() - t0, workers)
+    return BatchReport(
+        list(reports), time.perf_counter() - t0, workers, ignored, removed, removed_bytes
+    )
 
 
 # --- metrics -----------------------------------------------------------------------------

@@ -29,7 +29,6 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import asdict
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -295,7 +294,9 @@ preset or the actuator model changes."""
 
 def gains_path() -> Path:
     """Path of the shipped gains file inside the package."""
-    return Path(str(resources.files("fieldkit") / "data" / "controllers" / GAINS_FILE))
+    from fieldkit._data import data_path
+
+    return data_path("controllers", GAINS_FILE)
 
 
 def shipped_gains() -> dict[str, Any]:

@@ -17,7 +17,6 @@ the default itself under that name.
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -38,9 +37,9 @@ ACTUATORS: tuple[str, ...] = ("ideal", "valve")
 
 def default_path(name: str, actuator: str) -> Path:
     """Path of a shipped fuzzy default inside the package."""
-    return Path(
-        str(resources.files("fieldkit") / "data" / "controllers" / f"{name}_{actuator}.json")
-    )
+    from fieldkit._data import data_path
+
+    return data_path("controllers", f"{name}_{actuator}.json")
 
 
 def get_controller(name: str, *, actuator: str = "valve", plant: Any = None) -> Controller:
@@ -92,9 +91,13 @@ def shipped_path(name: str, actuator: str) -> Path:
         if default.exists() and model_io.load(default).state_gain is None:
             return default
     if not path.exists():
+        from fieldkit._data import PACKAGE_DIR
+
         raise ControllerError(
-            f"shipped controller {name!r} for actuator {actuator!r} is missing ({path}); "
-            "rebuild with `python -m fieldkit.control.training --build-defaults`"
+            f"shipped controller {name!r} for actuator {actuator!r} is missing: no file "
+            f"{path} in the fieldkit package at {PACKAGE_DIR}; reinstall fieldkit there "
+            "(`pip install -e .` in a clone) or rebuild the shipped controllers with "
+            "`python -m fieldkit.control.training --build-defaults`"
         )
     return path
 

@@ -40,3 +40,13 @@ def always_die(n: int) -> int:
 def thread_env(name: str) -> str | None:
     """The worker's value of an environment variable."""
     return os.environ.get(name)
+
+
+def blas_threads(_: object) -> list[tuple[str, int]]:
+    """(library file name, threads) of every BLAS/OpenMP pool loaded in this worker, after
+    numpy and scipy.linalg are loaded (what a task's linear algebra runs with)."""
+    import numpy  # noqa: F401, ICN001
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_info
+
+    return sorted((Path(i["filepath"]).name, int(i["num_threads"])) for i in threadpool_info())
