@@ -9,6 +9,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
+import os
+import re
+import secrets
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -18,6 +22,7 @@ from fieldkit._version import __version__
 from fieldkit.errors import FieldkitError, ParameterError
 
 if TYPE_CHECKING:
+    from fieldkit.analysis.spectra import WelchSettings
     from fieldkit.cluster.executor import Executor
 
 KMH = 1.0 / 3.6
@@ -72,10 +77,11 @@ def _cmd_road(args: argparse.Namespace) -> int:
         fs_hz=args.fs,
         fade_in_s=args.fade_in,
     )
-    from fieldkit.simulation import write_parquet_atomic
+    from fieldkit.simulation import road_convention, write_parquet_atomic
 
     write_parquet_atomic(table, Path(args.out))
-    print(f"wrote {len(table)} samples of 4 wheel inputs to {args.out}")
+    conv = road_convention(args.preset, args.convention)
+    print(f"wrote {len(table)} samples of 4 wheel inputs ({conv} road) to {args.out}")
     return 0
 
 
@@ -142,7 +148,19 @@ def _add_train(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "--actuator", choices=("valve", "ideal"), default="valve", help="actuator to train for"
     )
     p.add_argument("--out", required=True, metavar="MODEL.json")
-    p.set_defaults(handler=_cmd_train)
+    p.set_defaults(handler=_cmd_train, outputs=(("out", "file", "--out"),))
+
+
+def _require_recordings(directory: Path) -> None:
+    """Refuse a folder that holds no recordings: ingesting nothing is a mistaken path."""
+    from fieldkit.ingest.batch import RECORDING_SUFFIXES, find_recordings
+
+    if not find_recordings(directory):
+        kinds = ", ".join(f"*{s}" for s in RECORDING_SUFFIXES)
+        raise ParameterError(
+            f"{directory}: no recordings found ({kinds} or ROS 2 bag folders, hidden files "
+            "skipped); give the folder the logger wrote"
+        )
 
 
 def _cmd_ingest(args: argparse.Namespace) -> int:
@@ -155,9 +173,10 @@ def _cmd_ingest(args: argparse.Namespace) -> int:
     directory = Path(args.directory)
     if not directory.is_dir():
         raise ParameterError(f"ingest: {directory} is not a directory of recordings")
-    options = IngestOptions(force=args.force)
-    if args.time_base is not None:
-        options = IngestOptions(force=args.force, time_base=args.time_base)
+    _require_recordings(directory)
+    options = IngestOptions(
+        force=args.force, time_base=args.time_base, max_decompressed=args.max_decompressed
+    )
     if args.scheduler or args.cluster:
         from fieldkit.cluster import executor_from_options, ingest_on
 
@@ -174,7 +193,7 @@ def _cmd_ingest(args: argparse.Namespace) -> int:
             workers=args.workers,
         )
     print(report)
-    return min(report.n_failed, 125)
+    return EXIT_FAILED if report.n_failed else EXIT_OK
 
 
 def _add_ingest(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -184,22 +203,41 @@ def _add_ingest(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         description="Decode every recording under DIRECTORY (MCAP, ROS 1/2 bag, CSV), "
         "calibrate to SI, put every channel on one time base, resample to 200 Hz, derive the "
         "paper's signals, flag quality, and store each run (Parquet + SQLite catalog). "
-        "Unchanged files are skipped; one bad recording never stops the batch. The exit "
-        "status is the number of recordings that failed (0 = all ingested).",
+        "Unchanged files are skipped; one bad recording never stops the batch: the exit "
+        "status is 1 when any recording failed (each is listed), 2 when DIR holds none.",
     )
     p.add_argument("directory", metavar="DIR", help="directory of recordings")
     p.add_argument("--store", required=True, metavar="STORE", help="run store directory")
-    p.add_argument("--channel-map", default=None, metavar="MAP.toml", help="foreign recordings")
+    p.add_argument(
+        "--channel-map",
+        default=None,
+        metavar="MAP.toml",
+        help="channel map for recordings of another logger (default: none, fieldkit's own "
+        "topics and CSV sidecars)",
+    )
     p.add_argument(
         "--time-base",
         choices=("header", "log"),
         default=None,
         help="header stamps (default) or log time",
     )
-    p.add_argument("--workers", type=_positive(int), default=None, help="worker processes")
+    p.add_argument(
+        "--workers",
+        type=_positive(int),
+        default=None,
+        help="worker processes (default: one per CPU core)",
+    )
     p.add_argument("--force", action="store_true", help="re-ingest unchanged files too")
+    p.add_argument(
+        "--max-decompressed",
+        type=_positive(int),
+        default=None,
+        metavar="BYTES",
+        help="refuse a recording whose chunks decompress to more than BYTES in all "
+        "(default: 64x the file's size, at least 256 MiB; guards against decompression bombs)",
+    )
     _add_cluster_options(p)
-    p.set_defaults(handler=_cmd_ingest)
+    p.set_defaults(handler=_cmd_ingest, outputs=(("store", "dir", "--store"),))
 
 
 def _cmd_campaign_simulate(args: argparse.Namespace) -> int:
@@ -250,11 +288,15 @@ def _add_campaign(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     )
     sim.add_argument("--out", required=True, metavar="DIR", help="campaign directory")
     sim.add_argument("--seed", type=int, default=None, help="campaign seed (default: plan's)")
-    sim.add_argument("--runs", type=_positive(int), default=None, help="runs per controller")
+    sim.add_argument(
+        "--runs", type=_positive(int), default=None, help="runs per controller (default: plan's)"
+    )
     sim.add_argument("--plan", default=None, metavar="campaign.toml", help="default: paper-field")
-    sim.add_argument("--workers", type=_positive(int), default=None, help="processes")
+    sim.add_argument(
+        "--workers", type=_positive(int), default=None, help="processes (default: 2 at most)"
+    )
     _add_cluster_options(sim)
-    sim.set_defaults(handler=_cmd_campaign_simulate)
+    sim.set_defaults(handler=_cmd_campaign_simulate, outputs=(("out", "dir", "--out"),))
     cal = csub.add_parser(
         "calibrate",
         help="fit the field section to Table 6's passive row",
@@ -271,7 +313,7 @@ def _add_campaign(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         description="Rebuild the 6-run sample campaign committed under recordings/sample.",
     )
     smp.add_argument("out", metavar="DIR", help="e.g. recordings/sample")
-    smp.set_defaults(handler=_cmd_campaign_sample)
+    smp.set_defaults(handler=_cmd_campaign_sample, outputs=(("out", "dir", "DIR"),))
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -296,7 +338,9 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "runs and write reports/demo/report.html, report.pdf and tables/*.csv.",
     )
     p.add_argument("--root", default=".", help="directory holding recordings/ and reports/")
-    p.add_argument("--runs", type=_positive(int), default=None, help="runs per controller")
+    p.add_argument(
+        "--runs", type=_positive(int), default=None, help="runs per controller (default: 20)"
+    )
     p.add_argument("--seeds", type=_positive(int), default=8, help="Table 4 road seeds")
     p.add_argument(
         "--fig8",
@@ -305,8 +349,13 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="Fig. 8 curves from `fieldkit study fig8 --out FILE` (default: the committed "
         "fieldkit/data/studies/fig8.json)",
     )
-    p.add_argument("--workers", type=_positive(int), default=None, help="worker processes")
-    p.set_defaults(handler=_cmd_demo)
+    p.add_argument(
+        "--workers",
+        type=_positive(int),
+        default=None,
+        help="worker processes (default: one per CPU core)",
+    )
+    p.set_defaults(handler=_cmd_demo, outputs=(("root", "dir", "--root"),))
 
 
 @contextlib.contextmanager
@@ -322,6 +371,16 @@ def _executor(args: argparse.Namespace) -> Iterator[Executor | None]:
         yield ex
 
 
+def _welch_settings(segment_s: float | None) -> WelchSettings | None:
+    """The PSD settings ``--psd-segment`` asks for: that segment, not adapted; None: the
+    default settings, which adapt to short runs."""
+    if segment_s is None:
+        return None
+    from fieldkit.analysis.spectra import WelchSettings
+
+    return WelchSettings(segment_s=segment_s, adapt=False)
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from fieldkit.report.build import report_from_runs
     from fieldkit.store import RunStore
@@ -330,12 +389,15 @@ def _cmd_report(args: argparse.Namespace) -> int:
     if (source / "catalog.sqlite").exists():
         store = RunStore(source)
         files: list[Path] = []
+        n_failed = 0
     elif source.is_dir():
         from fieldkit.ingest import ingest_directory
 
+        _require_recordings(source)
         store = RunStore(Path(args.out) / "store")
         batch = ingest_directory(source, store, workers=args.workers)
         print(batch)
+        n_failed = batch.n_failed
         files = sorted(p for p in source.rglob("*") if p.is_file() and p.suffix != ".parquet")
     else:
         raise ParameterError(
@@ -362,9 +424,10 @@ def _cmd_report(args: argparse.Namespace) -> int:
             command=sys.argv,
             campaign_dir=source if (source / "manifest.json").exists() else None,
             executor=ex,
+            welch=_welch_settings(args.psd_segment),
         )
     print(f"wrote {paths.html}, {paths.pdf} ({paths.pdf_engine}) and {len(paths.tables)} tables")
-    return 0
+    return EXIT_FAILED if n_failed else EXIT_OK  # the batch line above lists the failures
 
 
 def _add_report(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -378,13 +441,34 @@ def _add_report(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     )
     p.add_argument("source", metavar="STORE_OR_CAMPAIGN")
     p.add_argument("--out", required=True, metavar="OUT", help="output directory")
-    p.add_argument("--campaign", default=None, help="only this campaign of the store")
+    p.add_argument(
+        "--campaign", default=None, help="only this campaign of the store (default: all)"
+    )
     p.add_argument("--with-studies", action="store_true", help="add the paper's simulation studies")
     p.add_argument("--seeds", type=_positive(int), default=8, help="Table 4 road seeds")
-    p.add_argument("--fig8", default=None, metavar="FIG8.json", help="Fig. 8 curves file")
-    p.add_argument("--workers", type=_positive(int), default=None, help="ingest processes")
+    p.add_argument(
+        "--fig8",
+        default=None,
+        metavar="FIG8.json",
+        help="Fig. 8 curves file (default: the committed fieldkit/data/studies/fig8.json)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive(int),
+        default=None,
+        help="ingest processes (default: one per CPU core)",
+    )
+    p.add_argument(
+        "--psd-segment",
+        type=_positive(float),
+        default=None,
+        metavar="S",
+        help="Welch segment of the PSDs [s], used as given (resolution 1/S Hz; every run "
+        "must be at least S long); default: 10 s, or for a run shorter than that the "
+        "largest power-of-two segment that averages 4 segments, stated on the plot",
+    )
     _add_cluster_options(p)
-    p.set_defaults(handler=_cmd_report)
+    p.set_defaults(handler=_cmd_report, outputs=(("out", "dir", "--out"),))
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
@@ -448,8 +532,10 @@ def _add_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         )
         t.add_argument("--actuator", choices=("valve", "ideal"), default="valve")
         t.add_argument("--seeds", type=_positive(int), default=8, help="road seeds 0..N-1")
-        t.add_argument("--out", default=None, metavar="FILE.csv", help="write the table")
-        t.set_defaults(handler=_cmd_study)
+        t.add_argument(
+            "--out", default=None, metavar="FILE.csv", help="write the table (default: print only)"
+        )
+        t.set_defaults(handler=_cmd_study, outputs=(("out", "file", "--out"),))
     f5 = ssub.add_parser(
         "fig5",
         help="Kalman observer tracking index Er (Fig. 5)",
@@ -466,7 +552,7 @@ def _add_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     f8.add_argument("--seeds", type=_positive(int), default=5, help="training seeds 0..N-1")
     f8.add_argument("--actuator", choices=("valve", "ideal"), default="ideal")
     f8.add_argument("--out", required=True, metavar="FIG8.json")
-    f8.set_defaults(handler=_cmd_study)
+    f8.set_defaults(handler=_cmd_study, outputs=(("out", "file", "--out"),))
     lim = ssub.add_parser(
         "limits",
         help="what bounds the controllers: sampled inertial loop, universe, valve limits",
@@ -485,13 +571,15 @@ def _add_cluster_options(p: argparse.ArgumentParser) -> None:
         "--scheduler",
         default=None,
         metavar="tcp://HOST:PORT",
-        help="run the per-run tasks on this Dask distributed cluster",
+        help="run the per-run tasks on this Dask distributed cluster (default: local "
+        "processes, no server)",
     )
     g.add_argument(
         "--cluster",
         default=None,
         metavar="local:N",
-        help="start a local Dask cluster of N worker processes for the per-run tasks",
+        help="start a local Dask cluster of N worker processes for the per-run tasks "
+        "(default: none)",
     )
 
 
@@ -545,8 +633,10 @@ def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         "paper's numbers need); default: the preset's (paper for --preset paper)",
     )
     p.add_argument("--fs", type=_positive(float), default=1000.0, help="step rate [Hz]")
-    p.add_argument("--out", metavar="FILE.parquet", help="write time histories here")
-    p.set_defaults(handler=_cmd_simulate)
+    p.add_argument(
+        "--out", metavar="FILE.parquet", help="write time histories here (default: print only)"
+    )
+    p.set_defaults(handler=_cmd_simulate, outputs=(("out", "stream", "--out"),))
 
 
 def _add_road(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -560,8 +650,17 @@ def _add_road(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--speed", type=_positive(float), default=20.0, help="speed [km/h]")
     p.add_argument("--duration", type=_positive(float), default=50.0, help="duration [s]")
     p.add_argument("--seed", type=int, default=0, help="seed")
-    p.add_argument("--convention", choices=("iso", "paper"), default="iso")
-    p.add_argument("--preset", default="paper", help="plant preset for the wheelbase/track")
+    p.add_argument(
+        "--convention",
+        choices=("iso", "paper"),
+        default=None,
+        help="road PSD convention: iso (correct ISO 8608 PSD) or paper (the doubled PSD the "
+        "paper's numbers need); default: the preset's, as in `fieldkit simulate` (paper for "
+        "--preset paper, iso otherwise)",
+    )
+    p.add_argument(
+        "--preset", default="paper", help="plant preset: wheelbase, track, road convention"
+    )
     p.add_argument("--fs", type=_positive(float), default=1000.0, help="sample rate [Hz]")
     p.add_argument(
         "--fade-in", type=float, default=None, metavar="S",
@@ -569,7 +668,7 @@ def _add_road(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "0: the stationary road from the first sample)",
     )  # fmt: skip
     p.add_argument("--out", required=True, metavar="FILE.parquet")
-    p.set_defaults(handler=_cmd_road)
+    p.set_defaults(handler=_cmd_road, outputs=(("out", "stream", "--out"),))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -584,6 +683,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for add in _ADDERS:
         add(sub)
+    for p in _all_parsers(parser):
+        p.formatter_class = _Formatter
+        p.epilog = f"{p.epilog} {EXIT_EPILOG}" if p.epilog else EXIT_EPILOG
     return parser
 
 
@@ -605,19 +707,162 @@ def _command_name(args: argparse.Namespace) -> str:
     return f"{args.command} {action}" if action else str(args.command)
 
 
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+"""Exit statuses of every command (documented in each ``--help`` by :data:`EXIT_EPILOG`)."""
+
+EXIT_EPILOG = (
+    "exit status: 0 everything done; 1 a run-time error (an unwritable or missing output "
+    "folder, a read-only target, a full disk, a failed step) or some recordings failed to "
+    "ingest; 2 a usage error (a bad option, name or input path, a folder without "
+    "recordings); 130 interrupted. Errors are one line on stderr."
+)
+
+
+class OutputError(FieldkitError):
+    """An output path cannot be written: the message names the path, the cause and what
+    to do instead."""
+
+
+class _Formatter(argparse.HelpFormatter):
+    """Help that states every default: ``(default: X)`` is appended to an option's help
+    unless the text already names its default (options whose default is None say in words
+    what they fall back to); switches and required options have none to state."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if (
+            "default" in text
+            or not action.option_strings
+            or action.required
+            or action.default is None
+            or action.default is False
+            or action.default is argparse.SUPPRESS
+            or isinstance(action, argparse._HelpAction | argparse._VersionAction)
+        ):
+            return text
+        return f"{text} (default: %(default)s)" if text else "default: %(default)s"
+
+
+def _all_parsers(parser: argparse.ArgumentParser) -> Iterator[argparse.ArgumentParser]:
+    """``parser`` and every subcommand parser below it."""
+    yield parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in dict.fromkeys(action.choices.values()):
+                yield from _all_parsers(sub)
+
+
+_WHY: dict[int, tuple[str, str]] = {
+    errno.ENOSPC: ("no space left on the device", "free space or write elsewhere"),
+    errno.EDQUOT: ("the disk quota is exhausted", "free space or write elsewhere"),
+    errno.EROFS: ("the file system is read-only", "write to a writable location"),
+    errno.EACCES: ("permission denied", "choose a location you can write to"),
+    errno.EPERM: ("operation not permitted", "choose a location you can write to"),
+    errno.ENOENT: ("no such file or folder", "check the path or create the folder first"),
+    errno.ENOTDIR: ("a part of the path is a file, not a folder", "check the path"),
+    errno.EISDIR: ("it is a folder", "give a file name"),
+    errno.EEXIST: ("it exists and cannot be replaced", "remove it or choose another path"),
+}  # fmt: skip
+
+
+def _os_error_text(err: OSError, fallback: Path | None) -> str:
+    """One line for an ``OSError``: the path, what is wrong and what to do."""
+    code = err.errno
+    if code is None:  # pyarrow's I/O errors carry the errno in the message only
+        found = re.search(r"\[errno (\d+)\]", str(err), re.IGNORECASE)
+        code = int(found.group(1)) if found else None
+    name = err.filename if err.filename is not None else fallback
+    why, todo = _WHY.get(code or -1, (err.strerror or str(err), "check the path"))
+    where = f"{name}: " if name is not None else ""
+    return f"{where}{why}; {todo}"
+
+
+def _probe_writable(folder: Path) -> None:
+    """Create and remove a hidden file in ``folder``: the one test of writability that
+    also holds for root and for read-only mounts."""
+    probe = folder / f".fieldkit-probe-{os.getpid()}-{secrets.token_hex(4)}"
+    os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+    probe.unlink()
+
+
+def check_output(path: Path, kind: str, option: str) -> None:
+    """Refuse an output the command could not write, before any work is done.
+
+    Parameters
+    ----------
+    path
+        The output path given with ``option``.
+    kind
+        ``"dir"`` (a folder, created if missing), ``"file"`` (a regular file, replaced
+        atomically) or ``"stream"`` (a file, or an existing device or FIFO written in
+        place, such as ``/dev/null``).
+    option
+        The option that named it, for the message.
+
+    Raises
+    ------
+    OutputError
+        Naming the path, what is wrong and what to do.
+    """
+    what = f"{option} {path}"
+    if path.exists():
+        if kind == "dir" and not path.is_dir():
+            raise OutputError(f"{what}: exists and is not a folder; give a folder path")
+        if kind != "dir" and path.is_dir():
+            raise OutputError(f"{what}: is a folder; give a file name")
+        if kind == "file" and not path.is_file():
+            raise OutputError(f"{what}: is not a regular file; give a file path")
+        if not os.access(path, os.W_OK):
+            raise OutputError(f"{what}: is read-only; make it writable or choose another path")
+        if kind == "stream" and not path.is_file():
+            return
+        folder = path if kind == "dir" else path.parent
+    else:
+        folder = path.parent if kind != "dir" else path
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+        if not folder.is_dir():
+            raise OutputError(
+                f"{what}: {folder} is a file, so no folder can be created under it; "
+                "choose another path"
+            )
+    try:
+        _probe_writable(folder)
+    except OSError as err:
+        why, todo = _WHY.get(err.errno or -1, (err.strerror or str(err), "choose another path"))
+        raise OutputError(f"{what}: cannot create files in {folder}: {why}; {todo}") from err
+
+
+def _outputs(args: argparse.Namespace) -> list[tuple[Path, str, str]]:
+    """The command's output paths: (path, kind, option) from its ``outputs`` default."""
+    found = []
+    for dest, kind, option in getattr(args, "outputs", ()):
+        value = getattr(args, dest, None)
+        if value is not None:
+            found.append((Path(value), kind, option))
+    return found
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit status."""
+    """Run the CLI; returns the exit status (:data:`EXIT_EPILOG`)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     handler: Handler = args.handler
+    outputs = _outputs(args)
     try:
+        for path, kind, option in outputs:
+            check_output(path, kind, option)
         return handler(args)
     except FieldkitError as err:
         print(f"fieldkit {_command_name(args)}: error: {err}", file=sys.stderr)
-        return 2 if isinstance(err, ParameterError) else 1
+        return EXIT_USAGE if isinstance(err, ParameterError) else EXIT_FAILED
+    except OSError as err:
+        text = _os_error_text(err, outputs[0][0] if outputs else None)
+        print(f"fieldkit {_command_name(args)}: error: {text}", file=sys.stderr)
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print(f"fieldkit {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -8,16 +8,18 @@ library objects, runs the engine, and writes results atomically. The physics liv
 from __future__ import annotations
 
 import os
-import tempfile
+import secrets
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
 from fieldkit.errors import ParameterError
 
 if TYPE_CHECKING:
+    import pyarrow as pa
+
     from fieldkit.control.base import Controller
     from fieldkit.plant.params import PlantParams
     from fieldkit.plant.result import SimulationResult
@@ -35,22 +37,53 @@ def road_convention(preset: str, convention: str | None) -> str:
     return DEFAULT_CONVENTION.get(preset, "iso")
 
 
-def write_parquet_atomic(table: pd.DataFrame, path: Path) -> None:
+PARQUET_WRITE_OPTIONS: dict[str, Any] = {
+    "compression": "lz4",
+    "use_dictionary": False,
+    "write_statistics": ["t"],
+}
+"""How Arrow tables of simulated histories are written: plain float64 pages (exact values)
+with LZ4, which passes incompressible noise through at memory speed and shrinks the
+constant columns (a passive run's actuator channels); no dictionary trials; min/max
+statistics for the time column only (what readers filter on). DataFrames keep pandas'
+defaults, so files written from them (the campaigns' truth) keep their bytes."""
+
+
+def write_parquet_atomic(table: pd.DataFrame | pa.Table, path: Path) -> None:
     """Write ``table`` to ``path`` as Parquet through a temporary file and a rename.
 
     A reader never sees a half-written file, and an existing file is replaced only once the
-    new one is complete.
+    new one is complete. A target that exists and is not a regular file (``/dev/null``, a
+    FIFO) is written in place: renaming over a device would replace it. An Arrow table is
+    written with :data:`PARQUET_WRITE_OPTIONS`, a DataFrame with pandas' defaults and
+    without its index.
     """
     path = Path(path)
+    if path.exists() and not path.is_file():
+        _write_parquet(table, path)
+        return
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
+    # O_EXCL: a fresh file of our own; mode 0o666 & umask, as for any new file
+    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
     try:
-        table.to_parquet(tmp, index=False)
+        _write_parquet(table, tmp)
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
+
+
+def _write_parquet(table: pd.DataFrame | pa.Table, path: Path) -> None:
+    # Through an open file, never a path: on a failed write pyarrow deletes a path it is
+    # given, which for a device (a full /dev/full) removes the device node.
+    import pyarrow.parquet as pq
+
+    with path.open("wb") as fh:
+        if isinstance(table, pd.DataFrame):
+            table.to_parquet(fh, index=False)
+        else:
+            pq.write_table(table, fh, **PARQUET_WRITE_OPTIONS)
 
 
 def resolve_controller(name: str, plant: PlantParams, actuator: str) -> Controller:
@@ -96,8 +129,9 @@ class SimulationOutcome:
         return "\n".join(lines)
 
     def write_parquet(self, path: Path) -> None:
-        """Write the time histories (``SimulationResult.to_pandas``) to ``path``."""
-        write_parquet_atomic(self.result.to_pandas(), path)
+        """Write the time histories (the columns of ``SimulationResult.to_pandas``, straight
+        from the result's arrays) to ``path``."""
+        write_parquet_atomic(self.result.to_arrow(), path)
 
 
 def default_speed_duration(road: str) -> tuple[float, float]:
@@ -192,14 +226,18 @@ def road_profile(
     speed_mps: float,
     duration_s: float,
     seed: int = 0,
-    convention: str = "iso",
+    convention: str | None = None,
     preset: str = "paper",
     fs_hz: float = 1000.0,
     fade_in_s: float | None = None,
 ) -> pd.DataFrame:
     """The four wheel input profiles of an ISO 8608 class road (``t``, ``q_fl`` .. [m]);
     ``fade_in_s`` [s] the fade-in of the roughness (None: the simulations' default,
-    :data:`fieldkit.plant.road.FADE_IN_S`; 0: the stationary road from the first sample)."""
+    :data:`fieldkit.plant.road.FADE_IN_S`; 0: the stationary road from the first sample).
+
+    ``convention`` None takes the preset's (:func:`road_convention`), the road
+    :func:`run_simulation` drives for the same preset.
+    """
     from fieldkit.plant.params import get_preset
     from fieldkit.plant.road import FADE_IN_S, make_wheel_inputs
 
@@ -215,7 +253,7 @@ def road_profile(
         duration_s,
         fs_hz=fs_hz,
         seed=seed,
-        convention=convention,
+        convention=road_convention(preset, convention),
         wheelbase_m=plant.sprayer.wheelbase_m,
         track_m=plant.sprayer.track_m,
         fade_in_s=FADE_IN_S if fade_in_s is None else fade_in_s,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import subprocess
 import sys
 
@@ -50,3 +51,24 @@ def test_console_script_entry_point_runs() -> None:
     )
     assert done.returncode == 0, done.stderr
     assert __version__ in done.stdout
+
+
+def _parsers() -> list[argparse.ArgumentParser]:
+    from fieldkit.cli import _all_parsers
+
+    return list(_all_parsers(build_parser()))
+
+
+@pytest.mark.parametrize("parser", _parsers(), ids=lambda p: p.prog)
+def test_every_help_states_each_default_and_the_exit_statuses(
+    parser: argparse.ArgumentParser,
+) -> None:
+    text = parser.format_help()
+    assert "exit status: 0 everything done; 1 a run-time error" in " ".join(text.split())
+    formatter = parser._get_formatter()
+    for action in parser._actions:
+        skip = (argparse._HelpAction, argparse._VersionAction, argparse._StoreTrueAction)
+        if not action.option_strings or action.required or isinstance(action, skip):
+            continue
+        shown = str(formatter._get_help_string(action))
+        assert "default" in shown, f"{parser.prog} {action.option_strings[0]}: {shown!r}"

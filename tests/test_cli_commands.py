@@ -52,13 +52,16 @@ def test_road_writes_the_wheel_inputs(tmp_path: Path) -> None:
                  "--out", str(out)]) == 0  # fmt: skip
     table = pd.read_parquet(out)
     assert list(table.columns) == ["t", "q_fl", "q_fr", "q_rl", "q_rr"]
-    ref = make_wheel_inputs("class-d", 20 / 3.6, 4.0, seed=5, convention="iso")
+    # the paper preset (the default) carries the paper road convention
+    ref = make_wheel_inputs("class-d", 20 / 3.6, 4.0, seed=5, convention="paper")
     np.testing.assert_array_equal(table[["q_fl", "q_fr", "q_rl", "q_rr"]].to_numpy(), ref.q_m)
     assert not table.iloc[0, 1:].any()  # the roughness fades in from zero
     raw = tmp_path / "raw.parquet"
     assert main(["road", "--class", "D", "--speed", "20", "--duration", "4", "--seed", "5",
                  "--fade-in", "0", "--out", str(raw)]) == 0  # fmt: skip
-    stationary = make_wheel_inputs("class-d", 20 / 3.6, 4.0, seed=5, fade_in_s=0.0)
+    stationary = make_wheel_inputs(
+        "class-d", 20 / 3.6, 4.0, seed=5, fade_in_s=0.0, convention="paper"
+    )
     np.testing.assert_array_equal(
         pd.read_parquet(raw)[["q_fl", "q_fr", "q_rl", "q_rr"]].to_numpy(), stationary.q_m
     )
@@ -77,7 +80,7 @@ def test_a_bad_name_is_one_line_and_exit_2() -> None:
     assert "unknown plant preset 'nope'; valid names are: ordinary, paper" in done.stderr
 
 
-def test_ingest_counts_failures_in_its_exit_status_and_skips_unchanged(
+def test_ingest_exits_1_on_failed_recordings_and_skips_unchanged(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     campaign = tmp_path / "campaign"

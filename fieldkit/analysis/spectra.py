@@ -8,7 +8,12 @@ computed them; fieldkit's defaults (:class:`WelchSettings`) are:
   (``detrend="constant"``), mean of the segment periodograms;
 * one-sided, scaled as a density [unit^2/Hz]: the integral over 0 .. fs/2 is the variance of
   the (detrended) signal (Parseval). White noise of variance sigma^2 sampled at fs has the
-  level 2 sigma^2 / fs.
+  level 2 sigma^2 / fs;
+* a signal shorter than one segment (a short run) gets a shorter segment instead of an
+  error: the largest power-of-two number of samples that still averages
+  :attr:`WelchSettings.min_segments` segments (:meth:`WelchSettings.fit_segment`). The
+  coarser resolution is stated with the spectrum. ``adapt=False`` (an explicitly asked
+  segment, ``fieldkit report --psd-segment S``) keeps the segment and refuses a short signal.
 
 A :class:`Spectrum` carries its settings; :meth:`Spectrum.describe` is the text that goes on
 every plot and into every caption.
@@ -32,6 +37,10 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 
+MIN_ADAPTED_NPERSEG = 16
+"""Shortest segment [samples] an adapted segment may have."""
+
+
 @dataclass(frozen=True)
 class WelchSettings:
     """Parameters of a Welch PSD estimate.
@@ -51,6 +60,11 @@ class WelchSettings:
     """What is removed from each segment before its periodogram."""
     average: Literal["mean", "median"] = "mean"
     """How segment periodograms are combined."""
+    adapt: bool = True
+    """Shorten the segment for a signal shorter than one segment (see :meth:`fit_segment`);
+    False: such a signal is an error."""
+    min_segments: int = 4
+    """Averaged segments an adapted (shortened) segment must still give."""
 
     def __post_init__(self) -> None:
         if self.nperseg is None and not (np.isfinite(self.segment_s) and self.segment_s > 0):
@@ -59,6 +73,10 @@ class WelchSettings:
             raise ParameterError(f"WelchSettings.nperseg must be >= 8, got {self.nperseg!r}")
         if not 0.0 <= self.overlap < 1.0:
             raise ParameterError(f"WelchSettings.overlap must be in [0, 1), got {self.overlap!r}")
+        if self.min_segments < 1:
+            raise ParameterError(
+                f"WelchSettings.min_segments must be >= 1, got {self.min_segments!r}"
+            )
         try:
             signal.get_window(self.window, 16)
         except ValueError as err:
@@ -69,6 +87,29 @@ class WelchSettings:
         if self.nperseg is not None:
             return int(self.nperseg)
         return max(8, round(self.segment_s * fs_hz))
+
+    def fit_segment(self, n_samples: int, fs_hz: float) -> int:
+        """Segment length [samples] used for a signal of ``n_samples`` at ``fs_hz`` [Hz].
+
+        The asked length when the signal holds one such segment. A shorter signal (with
+        :attr:`adapt`) gets the largest power of two, at least :data:`MIN_ADAPTED_NPERSEG`
+        and below the asked length, that averages :attr:`min_segments` segments; when none
+        does, the largest power of two that fits once. Returns the asked length unchanged
+        when nothing fits, so that :func:`welch_psd` reports the short signal.
+        """
+        asked = self.segment_samples(fs_hz)
+        if n_samples >= asked or not self.adapt:
+            return asked
+        fitting = 0
+        best = 0
+        size = MIN_ADAPTED_NPERSEG
+        while size < asked and size <= n_samples:
+            fitting = size
+            noverlap = int(np.floor(self.overlap * size))
+            if 1 + (n_samples - size) // (size - noverlap) >= self.min_segments:
+                best = size
+            size *= 2
+        return best or fitting or asked
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,15 +200,28 @@ class Spectrum:
         shift = 0.0 if denom >= 0.0 else 0.5 * (y0 - y2) / denom
         return float(self.f_hz[k] + np.clip(shift, -0.5, 0.5) * self.df_hz)
 
+    @property
+    def adapted(self) -> bool:
+        """True when the segment is shorter than the settings asked, to fit a short signal."""
+        return self.nperseg != self.settings.segment_samples(self.fs_hz)
+
     def describe(self) -> str:
-        """The Welch parameters in one line, for plots and captions."""
+        """The Welch parameters in one line, for plots and captions: the segment (and why
+        it is shorter than asked, when it is), overlap, averages and the resolution df."""
         s = self.settings
+        why = ""
+        if self.adapted:
+            asked = s.segment_samples(self.fs_hz)
+            why = (
+                f" (shortened from {asked / self.fs_hz:g} s to fit the "
+                f"{self.n_samples / self.fs_hz:g} s signal)"
+            )
         return (
             f"Welch PSD: {s.window} window, {self.nperseg} samples "
-            f"({self.nperseg / self.fs_hz:g} s) per segment, "
+            f"({self.nperseg / self.fs_hz:g} s) per segment{why}, "
             f"{100.0 * self.noverlap / self.nperseg:g} % overlap, {self.n_segments} segments, "
             f"detrend {s.detrend or 'none'}, {s.average} average, one-sided density, "
-            f"fs {self.fs_hz:g} Hz, df {self.df_hz:.3g} Hz"
+            f"fs {self.fs_hz:g} Hz, resolution df {self.df_hz:.3g} Hz"
         )
 
     def to_pandas(self) -> pd.DataFrame:
@@ -243,25 +297,28 @@ def welch_psd(
     fs_hz
         Sample rate [Hz].
     settings
-        Welch parameters (default :class:`WelchSettings`: Hann, 10 s, 50 %, constant detrend).
+        Welch parameters (default :class:`WelchSettings`: Hann, 10 s, 50 %, constant detrend;
+        a shorter segment for a signal shorter than 10 s, see
+        :meth:`WelchSettings.fit_segment`).
     channel, unit
         Name and unit of the signal, carried into the result, its plot and error messages.
 
     Raises
     ------
     AnalysisError
-        If the signal is shorter than one segment, or holds NaN/inf.
+        If the signal is shorter than one segment it cannot be fitted to (or ``adapt`` is
+        off), or holds NaN/inf.
     """
     st = settings or WelchSettings()
     name = channel or "signal"
     fs = check_rate(fs_hz, name)
     arr = as_signal(x, name, min_len=8)
-    nperseg = st.segment_samples(fs)
+    nperseg = st.fit_segment(int(arr.size), fs)
     if arr.size < nperseg:
         raise AnalysisError(
-            f"{name}: {arr.size} samples ({arr.size / fs:g} s) is shorter than one Welch "
-            f"segment of {nperseg} samples ({nperseg / fs:g} s); pass "
-            "WelchSettings(segment_s=...) with a shorter segment"
+            f"{name}: {arr.size} samples ({arr.size / fs:g} s) is shorter than one PSD "
+            f"segment of {nperseg} samples ({nperseg / fs:g} s); give a segment of at most "
+            f"{arr.size / fs:g} s (fieldkit report --psd-segment S)"
         )
     noverlap = int(np.floor(st.overlap * nperseg))
     f, pxx = signal.welch(

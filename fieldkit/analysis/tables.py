@@ -205,6 +205,39 @@ def _fmt(value: float | None, unit: str, decimals: int | None = None) -> str:
     return f"{value:.3f}" if abs(value) < 100 else f"{value:.1f}"
 
 
+FORMULA_PREFIXES = ("=", "+", "-", "@", "\t", "\r")
+"""First characters with which a spreadsheet reads a CSV cell as a formula (OWASP, "CSV
+injection")."""
+
+
+def csv_safe_cell(value: object) -> object:
+    """``value`` with a single quote in front when it is a string a spreadsheet would run as
+    a formula; numbers, and strings that are plain numbers (``"-1.5"``), are left as they are.
+    """
+    if not isinstance(value, str) or not value.startswith(FORMULA_PREFIXES):
+        return value
+    try:
+        float(value)
+    except ValueError:
+        return "'" + value
+    return value
+
+
+def csv_safe(frame: pd.DataFrame) -> pd.DataFrame:
+    """A copy of ``frame`` fit to write as CSV for a spreadsheet: every string cell, column
+    label and index label that begins like a formula (:data:`FORMULA_PREFIXES`) gets a single
+    quote in front. Strings in reports come from recordings (run ids, controller names,
+    operator notes), which a hostile file controls; numeric columns are untouched."""
+    out = frame.copy()
+    for col in out.columns:
+        if not pd.api.types.is_numeric_dtype(out[col].dtype):
+            out[col] = out[col].map(csv_safe_cell)
+    out = out.rename(columns=csv_safe_cell, index=csv_safe_cell)
+    out.index.names = [csv_safe_cell(n) for n in out.index.names]
+    out.columns.names = [csv_safe_cell(n) for n in out.columns.names]
+    return out
+
+
 @dataclass(frozen=True)
 class ComparisonTable:
     """fieldkit's values beside the paper's, one row per controller.
@@ -360,7 +393,7 @@ class ComparisonTable:
         """Write :meth:`to_pandas` as CSV (atomically); returns the path."""
         out = Path(path)
         buf = io.StringIO()
-        self.to_pandas().to_csv(buf, float_format="%.6g", lineterminator="\n")
+        csv_safe(self.to_pandas()).to_csv(buf, float_format="%.6g", lineterminator="\n")
         try:
             atomic_write_bytes(out, buf.getvalue().encode("utf-8"))
         except OSError as err:

@@ -7,11 +7,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
+from numba import njit
 
 from fieldkit.errors import AnalysisError
 from fieldkit.plant.signals import CORNERS, D_ALPHA1, D_ALPHA2, D_BETA, D_MODE
 
 if TYPE_CHECKING:
+    import pyarrow as pa
     from matplotlib.figure import Figure
 
 BODY_SIGNALS: tuple[str, str, str] = ("body_acc", "pitch_acc", "roll_acc")
@@ -50,6 +52,118 @@ UNITS: dict[str, str] = {
     "mode": "-",
 }
 """Unit of every column of :meth:`SimulationResult.to_pandas` (corner columns by prefix)."""
+_CORNER_PREFIXES: tuple[str, ...] = (
+    "defl", "defl_rate", "strut_force", "tyre_force", "act_force", "act_cmd", "act_power",
+    "valve_cmd", "flow", "act_disp", "pressure", "hyd_power", "q", "qdot", "zu", "zu_rate",
+    "zu_acc",
+)  # fmt: skip
+"""Per-corner column prefixes in table order (columns ``{prefix}_{corner}``)."""
+_BODY_COLUMNS: tuple[str, ...] = (
+    "t",
+    *BODY_SIGNALS,
+    "z_b",
+    "z_b_rate",
+    "pitch",
+    "pitch_rate",
+    "roll",
+    "roll_rate",
+)
+_DIAG_COLUMNS: tuple[str, ...] = ("alpha1", "alpha2", "beta", "mode")
+
+
+def column_names() -> list[str]:
+    """Column names of :meth:`SimulationResult.to_pandas`, in order."""
+    corner = [f"{p}_{c}" for p in _CORNER_PREFIXES for c in CORNERS]
+    return [*_BODY_COLUMNS, *corner, *_DIAG_COLUMNS]
+
+
+def _column_row(prefix: str, corner: int) -> int:
+    """Row of the column ``{prefix}_{CORNERS[corner]}`` in :func:`_fill_columns`' block."""
+    return len(_BODY_COLUMNS) + 4 * _CORNER_PREFIXES.index(prefix) + corner
+
+
+_BLOCK_ROWS = 1024
+"""Samples per block of :func:`_fill_columns`: the inputs of one block stay in cache."""
+
+
+@njit(cache=True, error_model="numpy")
+def _fill_columns(
+    t: np.ndarray,
+    x: np.ndarray,
+    acc: np.ndarray,
+    sdyn: np.ndarray,
+    tdyn: np.ndarray,
+    f_act: np.ndarray,
+    f_cmd: np.ndarray,
+    opening: np.ndarray,
+    flow: np.ndarray,
+    disp: np.ndarray,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    diag: np.ndarray,
+    static_strut: np.ndarray,
+    static_tyre: np.ndarray,
+    lev: np.ndarray,
+    max_voltage: float,
+    area: float,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Write the columns of :func:`column_names` (except the pump power) into ``out``
+    (columns, n), block by block; each value is the properties' expression, evaluated in
+    the same order (no fused multiply-add: compiled without fastmath)."""
+    n = t.shape[0]
+    nb = 10  # len(_BODY_COLUMNS)
+    for k0 in range(0, n, _BLOCK_ROWS):
+        k1 = min(n, k0 + _BLOCK_ROWS)
+        for k in range(k0, k1):
+            out[0, k] = t[k]
+            out[1, k] = acc[k, 0]
+            out[2, k] = acc[k, 1]
+            out[3, k] = acc[k, 2]
+            out[4, k] = x[k, 0]
+            out[5, k] = x[k, 7]
+            out[6, k] = x[k, 1]
+            out[7, k] = x[k, 8]
+            out[8, k] = x[k, 2]
+            out[9, k] = x[k, 9]
+        for i in range(4):
+            l0 = lev[i, 0]
+            l1 = lev[i, 1]
+            for k in range(k0, k1):
+                rate = x[k, 7] + x[k, 8] * l0 + x[k, 9] * l1 - x[k, 10 + i]
+                out[nb + 0 + i, k] = x[k, 0] + x[k, 1] * l0 + x[k, 2] * l1 - x[k, 3 + i]
+                out[nb + 4 + i, k] = rate
+                out[nb + 8 + i, k] = sdyn[k, i] + static_strut[i]
+                out[nb + 12 + i, k] = tdyn[k, i] + static_tyre[i]
+                out[nb + 16 + i, k] = f_act[k, i]
+                out[nb + 20 + i, k] = f_cmd[k, i]
+                out[nb + 24 + i, k] = f_act[k, i] * rate
+                out[nb + 28 + i, k] = opening[k, i] * max_voltage
+                out[nb + 32 + i, k] = flow[k, i]
+                out[nb + 36 + i, k] = disp[k, i]
+                out[nb + 40 + i, k] = (static_strut[i] + sdyn[k, i] + f_act[k, i]) / area
+                out[nb + 48 + i, k] = q[k, i]
+                out[nb + 52 + i, k] = qdot[k, i]
+                out[nb + 56 + i, k] = x[k, 3 + i]
+                out[nb + 60 + i, k] = x[k, 10 + i]
+                out[nb + 64 + i, k] = acc[k, 3 + i]
+        for j in range(4):
+            for k in range(k0, k1):
+                out[nb + 68 + j, k] = diag[k, j]
+
+
+def _corner_motion(
+    heave: np.ndarray,
+    pitch: np.ndarray,
+    roll: np.ndarray,
+    wheel: np.ndarray,
+    pitch_lever_m: Any,
+    roll_lever_m: Any,
+) -> np.ndarray:
+    """Body point above a corner minus its wheel (Eq. 5): deflection [m] from positions,
+    its rate [m/s] from velocities; one formula for the (n, 4) properties and the per-corner
+    columns, so both give the same bits."""
+    return np.asarray(heave + pitch * pitch_lever_m + roll * roll_lever_m - wheel)
 
 
 @dataclass(frozen=True)
@@ -114,15 +228,15 @@ class SimulationResult:
     def deflection_m(self) -> np.ndarray:
         """(n, 4) strut deflection ``z_s - z_u`` [m], positive in extension."""
         lev = self.corner_lever_m
-        zs = self.x[:, [0]] + self.x[:, [1]] * lev[:, 0] + self.x[:, [2]] * lev[:, 1]
-        return np.asarray(zs - self.x[:, 3:7])
+        x = self.x
+        return _corner_motion(x[:, [0]], x[:, [1]], x[:, [2]], x[:, 3:7], lev[:, 0], lev[:, 1])
 
     @property
     def deflection_rate_mps(self) -> np.ndarray:
         """(n, 4) strut extension velocity [m/s]."""
         lev = self.corner_lever_m
-        vs = self.x[:, [7]] + self.x[:, [8]] * lev[:, 0] + self.x[:, [9]] * lev[:, 1]
-        return np.asarray(vs - self.x[:, 10:14])
+        x = self.x
+        return _corner_motion(x[:, [7]], x[:, [8]], x[:, [9]], x[:, 10:14], lev[:, 0], lev[:, 1])
 
     @property
     def valve_voltage_v(self) -> np.ndarray:
@@ -147,45 +261,60 @@ class SimulationResult:
         return np.asarray(self.act_force_n * self.deflection_rate_mps)
 
     # --- tables ----------------------------------------------------------------------
+    def columns(self) -> dict[str, np.ndarray]:
+        """All histories as contiguous 1-D arrays by column name, in table order (units in
+        :data:`UNITS`).
+
+        One compiled pass (:func:`_fill_columns`) writes every column into one (columns, n)
+        block, with the same operations in the same order as the (n, 4) properties, so the
+        values are bit for bit those of the properties; no pandas block is built.
+        """
+        names = column_names()
+        out = np.empty((len(names), self.n))
+        diag = self.diagnostics[:, [D_ALPHA1, D_ALPHA2, D_BETA, D_MODE]]
+        arrays = (
+            self.t_s, self.x, self.acc, self.strut_force_dyn_n, self.tyre_force_dyn_n,
+            self.act_force_n, self.act_cmd_n, self.valve_opening, self.flow_m3ps,
+            self.active_disp_m, self.q_m, self.qdot_mps, diag, self.static_strut_load_n,
+            self.static_tyre_load_n, self.corner_lever_m,
+        )  # fmt: skip
+        args: list[Any] = [np.ascontiguousarray(a, dtype=np.float64) for a in arrays]
+        args += [float(self.max_voltage_v), float(self.piston_area_m2), out]
+        fill: Any = _fill_columns
+        fill(*args)
+        # the pump power through numpy's own maximum: its sign-of-zero and NaN rules
+        hyd, flow = _column_row("hyd_power", 0), _column_row("flow", 0)
+        for i in range(len(CORNERS)):
+            np.multiply(self.supply_pressure_pa, np.maximum(out[flow + i], 0.0), out=out[hyd + i])
+        return dict(zip(names, out, strict=True))
+
+    def table_attrs(self) -> dict[str, Any]:
+        """The table's attributes: ``units`` (:data:`UNITS`) and the metadata as text."""
+        attrs: dict[str, Any] = {"units": dict(UNITS)}
+        attrs.update({k: str(v) for k, v in self.metadata.items()})
+        return attrs
+
     def to_pandas(self) -> pd.DataFrame:
         """All histories as one table (column units in :data:`UNITS`, also in
         ``frame.attrs["units"]``)."""
-        cols: dict[str, np.ndarray] = {"t": self.t_s}
-        for j, name in enumerate(BODY_SIGNALS):
-            cols[name] = self.acc[:, j]
-        for j, name in enumerate(("z_b", "pitch", "roll")):
-            cols[name] = self.x[:, j]
-            cols[f"{name}_rate"] = self.x[:, 7 + j]
-        per_corner = {
-            "defl": self.deflection_m,
-            "defl_rate": self.deflection_rate_mps,
-            "strut_force": self.strut_force_dyn_n + self.static_strut_load_n,
-            "tyre_force": self.tyre_force_dyn_n + self.static_tyre_load_n,
-            "act_force": self.act_force_n,
-            "act_cmd": self.act_cmd_n,
-            "act_power": self.actuator_power_w,
-            "valve_cmd": self.valve_voltage_v,
-            "flow": self.flow_m3ps,
-            "act_disp": self.active_disp_m,
-            "pressure": self.chamber_pressure_pa,
-            "hyd_power": self.hydraulic_power_w,
-            "q": self.q_m,
-            "qdot": self.qdot_mps,
-            "zu": self.x[:, 3:7],
-            "zu_rate": self.x[:, 10:14],
-            "zu_acc": self.acc[:, 3:7],
-        }
-        for prefix, arr in per_corner.items():
-            for i, c in enumerate(CORNERS):
-                cols[f"{prefix}_{c}"] = arr[:, i]
-        cols["alpha1"] = self.diagnostics[:, D_ALPHA1]
-        cols["alpha2"] = self.diagnostics[:, D_ALPHA2]
-        cols["beta"] = self.diagnostics[:, D_BETA]
-        cols["mode"] = self.diagnostics[:, D_MODE]
-        frame = pd.DataFrame(cols)
-        frame.attrs["units"] = dict(UNITS)
-        frame.attrs.update({k: str(v) for k, v in self.metadata.items()})
+        frame = pd.DataFrame(self.columns())
+        frame.attrs.update(self.table_attrs())
         return frame
+
+    def to_arrow(self) -> pa.Table:
+        """All histories as an Arrow table without a pandas round trip: the columns of
+        :meth:`columns` (zero-copy, non-nullable) and the table attributes as the schema's
+        ``PANDAS_ATTRS`` metadata, which ``pandas.read_parquet`` restores as ``attrs``."""
+        import json
+
+        import pyarrow as pa
+
+        cols = self.columns()
+        schema = pa.schema(
+            [pa.field(k, pa.from_numpy_dtype(v.dtype), nullable=False) for k, v in cols.items()],
+            metadata={"PANDAS_ATTRS": json.dumps(self.table_attrs())},
+        )
+        return pa.Table.from_arrays([pa.array(v) for v in cols.values()], schema=schema)
 
     def _window(self, col: str, t0_s: float | None, t1_s: float | None) -> np.ndarray:
         frame_cols = self._column(col)
@@ -205,12 +334,12 @@ class SimulationResult:
         idx = {"body_acc": 0, "pitch_acc": 1, "roll_acc": 2}
         if col in idx:
             return np.asarray(self.acc[:, idx[col]])
-        frame = self.to_pandas()
-        if col not in frame.columns:
+        cols = self.columns()
+        if col not in cols:
             raise AnalysisError(
-                f"simulation result has no column {col!r}; columns are: {', '.join(frame.columns)}"
+                f"simulation result has no column {col!r}; columns are: {', '.join(cols)}"
             )
-        return np.asarray(frame[col].to_numpy())
+        return cols[col]
 
     def rms(self, col: str, t0_s: float | None = None, t1_s: float | None = None) -> float:
         """Root mean square of column ``col`` over ``[t0_s, t1_s]`` [column unit]."""

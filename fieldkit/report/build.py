@@ -32,7 +32,12 @@ from fieldkit.analysis.selection import (
     select_best_runs,
 )
 from fieldkit.analysis.spectra import Spectrum, WelchSettings, welch_psd
-from fieldkit.analysis.tables import ComparisonTable, field_vs_simulation_notes, paper_table
+from fieldkit.analysis.tables import (
+    ComparisonTable,
+    csv_safe,
+    field_vs_simulation_notes,
+    paper_table,
+)
 from fieldkit.errors import ReportError
 from fieldkit.report.figures import attenuation_bars, field_comparison, psd_comparison
 from fieldkit.report.html import FigureBlock, Section, TableBlock, provenance_section, render_html
@@ -106,7 +111,7 @@ def build_report(
                 )
             names.append(t.name)
             buf = io.StringIO()
-            t.frame.to_csv(buf, index=False, float_format="%.6g", lineterminator="\n")
+            csv_safe(t.frame).to_csv(buf, index=False, float_format="%.6g", lineterminator="\n")
             path = out / "tables" / f"{t.name}.csv"
             _write_text(path, buf.getvalue())
             table_paths.append(path)
@@ -303,7 +308,9 @@ def field_report_sections(
             "psd",
             psd_comparison(spectra),
             title="PSD of the best-matched runs (as Figs. 9b, 10b/d)",
-            caption=next(iter(next(iter(spectra.values())).values())).describe(),
+            caption="; ".join(
+                sorted({sp.describe() for per in spectra.values() for sp in per.values()})
+            ),
         )
     )
     imp = pd.DataFrame(
@@ -517,6 +524,8 @@ def report_from_runs(
     checks: bool = True,
     campaign_dir: str | Path | None = None,
     executor: Executor | None = None,
+    welch: WelchSettings | None = None,
+    progress: bool | None = None,
 ) -> ReportPaths:
     """Select, analyse and write the campaign report (see :func:`build_report`).
 
@@ -541,62 +550,81 @@ def report_from_runs(
     executor
         Where the per-run observer and replay checks run (:mod:`fieldkit.cluster`; needs
         ``runs`` to be a store); None: in this process.
+    welch
+        PSD settings of the spectra (default :class:`WelchSettings`, which shortens the
+        segment for runs shorter than it).
+    progress
+        Show the stage in a progress bar on stderr; None: when stderr is a terminal.
     """
+    from fieldkit.progress import stage_progress
     from fieldkit.store import RunStore
 
-    if isinstance(runs, RunStore):
-        all_runs = runs_from_store(runs, campaign)
-        files = [*files, (runs.catalog.path, "catalog")]
-    else:
-        all_runs = [r for r in runs if campaign is None or r.meta.campaign == campaign]
-    if not all_runs:
-        raise ReportError(
-            f"report: no runs{f' of campaign {campaign!r}' if campaign else ''} to analyse"
+    stages = ["runs", "selection", "field analysis", "figures"]
+    stages += ["observer and replay checks"] if checks else []
+    stages += ["provenance", "HTML and PDF"]
+    with stage_progress(stages, "report", enabled=progress) as step:
+        step("runs")
+        if isinstance(runs, RunStore):
+            all_runs = runs_from_store(runs, campaign)
+            files = [*files, (runs.catalog.path, "catalog")]
+        else:
+            all_runs = [r for r in runs if campaign is None or r.meta.campaign == campaign]
+        if not all_runs:
+            raise ReportError(
+                f"report: no runs{f' of campaign {campaign!r}' if campaign else ''} to analyse"
+            )
+        w, c, s = (
+            weights or SelectionWeights(),
+            criteria or SelectionCriteria(),
+            settings or FieldSettings(),
         )
-    w, c, s = (
-        weights or SelectionWeights(),
-        criteria or SelectionCriteria(),
-        settings or FieldSettings(),
-    )
-    sel = select_best_runs(all_runs, weights=w, criteria=c)
-    field = analyse_field(all_runs, sel, settings=s)
-    sections = field_report_sections(
-        all_runs,
-        sel,
-        field,
-        simulation_tables=simulation_tables,
-        simulation_figures=simulation_figures,
-    )
-    if checks:
-        sections.insert(
-            2,
-            checks_section(
-                all_runs,
-                sel,
-                campaign_dir=campaign_dir,
-                executor=executor,
-                store=runs if isinstance(runs, RunStore) else None,
-            ),
+        step("selection")
+        sel = select_best_runs(all_runs, weights=w, criteria=c)
+        step("field analysis")
+        field = analyse_field(all_runs, sel, settings=s)
+        step("figures")
+        sections = field_report_sections(
+            all_runs,
+            sel,
+            field,
+            simulation_tables=simulation_tables,
+            simulation_figures=simulation_figures,
+            welch=welch,
         )
-    prov = collect_provenance(
-        files=files,
-        runs=all_runs,
-        parameters={
-            "selection weights": w,
-            "selection criteria": c,
-            "field settings": s,
-            **(parameters or {}),
-        },
-        seeds={"field statistics": s.seed, **(seeds or {})},
-        command=command,
-    )
-    campaigns = sorted({r.meta.campaign for r in all_runs})
-    return build_report(
-        sections,
-        out_dir,
-        provenance=prov,
-        title=title,
-        subtitle=f"campaign {', '.join(campaigns)}: {len(all_runs)} runs, "
-        f"{len(sel.candidates)} valid",
-        pdf_engine=pdf_engine,
-    )
+        if checks:
+            step("observer and replay checks")
+            sections.insert(
+                2,
+                checks_section(
+                    all_runs,
+                    sel,
+                    campaign_dir=campaign_dir,
+                    executor=executor,
+                    store=runs if isinstance(runs, RunStore) else None,
+                ),
+            )
+        step("provenance")
+        prov = collect_provenance(
+            files=files,
+            runs=all_runs,
+            parameters={
+                "selection weights": w,
+                "selection criteria": c,
+                "field settings": s,
+                "PSD settings": welch or WelchSettings(),
+                **(parameters or {}),
+            },
+            seeds={"field statistics": s.seed, **(seeds or {})},
+            command=command,
+        )
+        campaigns = sorted({r.meta.campaign for r in all_runs})
+        step("HTML and PDF")
+        return build_report(
+            sections,
+            out_dir,
+            provenance=prov,
+            title=title,
+            subtitle=f"campaign {', '.join(campaigns)}: {len(all_runs)} runs, "
+            f"{len(sel.candidates)} valid",
+            pdf_engine=pdf_engine,
+        )

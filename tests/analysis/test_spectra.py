@@ -85,7 +85,7 @@ def test_to_pandas_and_plot_show_the_parameters() -> None:
 
 def test_errors() -> None:
     with pytest.raises(AnalysisError, match=r"roll_acc: 100 samples \(0.5 s\) is shorter than one"):
-        welch_psd(np.ones(100), 200.0, channel="roll_acc")
+        welch_psd(np.ones(100), 200.0, WelchSettings(adapt=False), channel="roll_acc")
     with pytest.raises(ParameterError, match="overlap must be in"):
         WelchSettings(overlap=1.0)
     with pytest.raises(ParameterError, match="window 'nope'"):
@@ -93,3 +93,32 @@ def test_errors() -> None:
     spec = welch_psd(np.random.default_rng(0).standard_normal(4000), 200.0)
     with pytest.raises(AnalysisError, match="no frequency bin"):
         spec.main_frequency(200.0, 300.0)
+
+
+def test_a_run_shorter_than_a_segment_gets_a_shorter_segment_stated() -> None:
+    # the committed sample's runs: 8 s at 200 Hz, shorter than the default 10 s segment
+    x = np.random.default_rng(1).standard_normal(1600)
+    spec = welch_psd(x, 200.0, channel="body_acc", unit="m/s^2")
+    # the largest power of two that still averages 4 half-overlapping segments
+    assert spec.nperseg == 512
+    assert spec.n_segments == 1 + (1600 - 512) // 256 >= 4
+    assert spec.df_hz == pytest.approx(200.0 / 512)
+    text = spec.describe()
+    assert "shortened from 10 s to fit the 8 s signal" in text
+    assert "resolution df 0.391 Hz" in text
+    # Parseval holds with the shorter segment too
+    assert spec.band_power() == pytest.approx(np.var(x), rel=0.15)
+    # a signal that holds one segment keeps it, unchanged
+    long = welch_psd(np.random.default_rng(2).standard_normal(2000), 200.0)
+    assert long.nperseg == 2000
+    assert "shortened" not in long.describe()
+
+
+def test_an_explicit_segment_is_kept_and_the_error_names_the_cli_option() -> None:
+    x = np.random.default_rng(1).standard_normal(1600)
+    with pytest.raises(AnalysisError) as err:
+        welch_psd(x, 200.0, WelchSettings(segment_s=10.0, adapt=False), channel="body_acc")
+    assert "--psd-segment" in str(err.value)
+    assert "WelchSettings" not in str(err.value)
+    spec = welch_psd(x, 200.0, WelchSettings(segment_s=4.0, adapt=False))
+    assert spec.nperseg == 800
