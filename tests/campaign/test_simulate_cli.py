@@ -50,7 +50,7 @@ def test_simulate_from_a_folder_holding_a_fieldkit_directory(tmp_path: Path, how
     if console:
         res = run_capped([CONSOLE_SCRIPT, *cli], cwd=cwd, timeout_s=300)
     else:
-        res = fieldkit_capped(*cli, cwd=cwd, timeout_s=300)
+        res = run_capped([sys.executable, "-m", "fieldkit", *cli], cwd=cwd, timeout_s=300)
     assert res.returncode == 0, res.stderr
     assert res.stderr == ""  # no terminal: no progress bar
     out = cwd / "c"
