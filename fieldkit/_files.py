@@ -55,7 +55,7 @@ def read_bounded_bytes(
     except OSError as err:
         raise error(f"{what} {p}: cannot be read: {err.strerror or err}") from err
     if not stat.S_ISREG(st.st_mode):
-        raise error(f"{what} {p}: is not a regular file ({_kind(st.st_mode)}); give a file")
+        raise error(f"{what} {p}: is not a regular file (a {file_kind(st.st_mode)}); give a file")
     if st.st_size > max_bytes:
         raise error(
             f"{what} {p}: is {st.st_size} bytes, more than the {max_bytes} bytes allowed "
@@ -108,14 +108,16 @@ def read_bounded_text(
         raise error(f"{what} {path}: is not UTF-8 text ({err})") from err
 
 
-def _kind(mode: int) -> str:
+def file_kind(mode: int) -> str:
+    """What a file of ``st_mode`` ``mode`` is, in words (``"regular file"``, ``"FIFO"``, ...)."""
     for test, name in (
-        (stat.S_ISDIR, "a directory"),
-        (stat.S_ISFIFO, "a FIFO"),
-        (stat.S_ISCHR, "a character device"),
-        (stat.S_ISBLK, "a block device"),
-        (stat.S_ISSOCK, "a socket"),
+        (stat.S_ISREG, "regular file"),
+        (stat.S_ISDIR, "directory"),
+        (stat.S_ISFIFO, "FIFO"),
+        (stat.S_ISCHR, "character device"),
+        (stat.S_ISBLK, "block device"),
+        (stat.S_ISSOCK, "socket"),
     ):
         if test(mode):
             return name
-    return "a special file"
+    return "special file"

@@ -31,11 +31,12 @@ from typing import Any
 
 import pandas as pd
 
+from fieldkit._files import file_kind
 from fieldkit.errors import FieldkitError, IngestError
 from fieldkit.ingest.pipeline import IngestOptions, IngestReport, ingest_path, source_digest
 from fieldkit.recording.channelmap import ChannelMap
 from fieldkit.run import QualityFlag
-from fieldkit.store.atomic import TEMP_MARK, regular_file_kind
+from fieldkit.store.atomic import TEMP_MARK
 from fieldkit.store.runstore import RunStore
 
 logger = logging.getLogger("fieldkit.ingest")
@@ -67,7 +68,7 @@ def _not_regular(path: Path) -> str | None:
         return f"cannot stat it: {err.strerror or err}"
     if stat.S_ISREG(mode):
         return None
-    return f"a {regular_file_kind(mode)}"
+    return f"a {file_kind(mode)}"
 
 
 def scan_recordings(directory: Path | str) -> tuple[list[Path], list[Ignored]]:

@@ -50,6 +50,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from fieldkit._files import file_kind
 from fieldkit.errors import FieldkitError, IngestError
 from fieldkit.ingest import derive
 from fieldkit.ingest.quality import (
@@ -80,7 +81,7 @@ from fieldkit.recording.model import AnalogStream, MessageStream, Recording
 from fieldkit.recording.reader import open_recording
 from fieldkit.run import STANDARD_CHANNELS, QualityFlag, Run, RunMeta
 from fieldkit.sensors.analog import G_MPS2
-from fieldkit.store.atomic import regular_file_kind, sha256_file
+from fieldkit.store.atomic import sha256_file
 from fieldkit.store.runstore import RunStore, validate_run_name
 
 ANALYSIS_RATE_HZ = 200.0
@@ -184,7 +185,7 @@ def _require_regular(path: Path) -> None:
     mode = os.stat(path).st_mode
     if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
         raise IngestError(
-            f"{path}: not a regular file (a {regular_file_kind(mode)}); skipped, never opened"
+            f"{path}: not a regular file (a {file_kind(mode)}); skipped, never opened"
         )
 
 

@@ -26,6 +26,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from fieldkit._files import file_kind
 from fieldkit.errors import StoreError
 
 try:
@@ -256,21 +257,6 @@ def remove_stale_temps(root: Path, *, max_age_s: float = STALE_AGE_S) -> list[Pa
     return removed
 
 
-def regular_file_kind(mode: int) -> str:
-    """What a file of ``st_mode`` ``mode`` is, in words (``"regular file"``, ``"FIFO"``, ...)."""
-    for test, name in (
-        (stat.S_ISREG, "regular file"),
-        (stat.S_ISDIR, "directory"),
-        (stat.S_ISFIFO, "FIFO"),
-        (stat.S_ISCHR, "character device"),
-        (stat.S_ISBLK, "block device"),
-        (stat.S_ISSOCK, "socket"),
-    ):
-        if test(mode):
-            return name
-    return "special file"
-
-
 def sha256_file(path: Path) -> str:
     """SHA-256 of a file's bytes (hex), reading it read-only in 1 MiB chunks.
 
@@ -290,8 +276,7 @@ def sha256_file(path: Path) -> str:
         mode = os.fstat(fd).st_mode
         if not stat.S_ISREG(mode):
             raise StoreError(
-                f"{path}: not a regular file (a {regular_file_kind(mode)}); only regular "
-                "files are read"
+                f"{path}: not a regular file (a {file_kind(mode)}); only regular files are read"
             )
         with os.fdopen(fd, "rb", closefd=False) as fh:
             while chunk := fh.read(_HASH_CHUNK_BYTES):
