@@ -266,7 +266,8 @@ FNN_WORK = 2 * N_SETS
 """Length of the scratch array :func:`fnn_eval` needs."""
 
 
-@njit(cache=True, fastmath={"reassoc", "contract", "nsz", "arcp", "afn"})
+# No value-changing fastmath: a fresh compile and numba's cache must give the same bits.
+@njit(cache=True, fastmath=False)
 def fnn_eval(
     p: np.ndarray, off: int, x1: float, x2: float, work: np.ndarray
 ) -> tuple[float, float]:

@@ -222,7 +222,8 @@ def subtract_state_feedback(
         u[i] -= acc
 
 
-@njit(cache=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
+# No value-changing fastmath: a fresh compile and numba's cache must give the same bits.
+@njit(cache=True, fastmath=False)
 def observer_step(p: np.ndarray, s: np.ndarray, s_offset: int, y: np.ndarray) -> None:
     """Advance the steady-state observer by one tick (see the module docstring).
 

@@ -112,10 +112,11 @@ def pack_body(plant: PlantParams) -> np.ndarray:
 
 # inline="always": inlined into _run at the numba level (a call per RK4 stage cost ~20 % of
 # the loop); still callable on its own (tests)
+# No value-changing fastmath: a fresh compile and numba's cache must give the same bits.
 @njit(
     cache=True,
     error_model="numpy",
-    fastmath={"contract", "afn", "arcp", "nsz"},
+    fastmath=False,
     inline="always",
 )
 def _deriv(

@@ -64,7 +64,8 @@ def pack_strut(hps: HpsParams) -> np.ndarray:
     return sp
 
 
-@njit(cache=True, error_model="numpy", fastmath={"contract", "afn", "arcp", "nsz"})
+# No value-changing fastmath: a fresh compile and numba's cache must give the same bits.
+@njit(cache=True, error_model="numpy", fastmath=False)
 def gas_ratio(x_l: float, sp: Packed) -> float:
     """``(pa0*Va0/(pa0*Va0 - ms*g*xL))**r`` [-] of Eq. (1), held beyond the bump stop."""
     x = min(x_l, sp[SP_MAX_COMPRESSION])
