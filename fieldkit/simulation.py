@@ -26,8 +26,8 @@ if TYPE_CHECKING:
 
 DEFAULT_CONVENTION: dict[str, str] = {"paper": "paper"}
 """Road PSD convention per plant preset when none is asked for. The ``paper`` preset was
-calibrated on the doubled-PSD road the paper's numbers need (PAPER-NOTES, Eq. 8); every
-other preset uses the correct ISO 8608 PSD."""
+calibrated on the doubled-PSD road the paper's numbers need (README, "Readings of the
+paper", Eq. 8); every other preset uses the correct ISO 8608 PSD."""
 
 
 def road_convention(preset: str, convention: str | None) -> str:

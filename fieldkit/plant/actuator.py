@@ -4,8 +4,8 @@ Two models, selected by name (``ACTUATORS``):
 
 ``"ideal"``
     A force source in parallel with each strut: delivered force = commanded force, no
-    limit, no lag. This is what the paper's simulation appears to assume (PAPER-NOTES,
-    "What an active actuator can do").
+    limit, no lag. This is what the paper's simulation appears to assume (README,
+    "Readings of the paper").
 
 ``"valve"`` (default)
     The active system of Fig. 1 as the paper describes it (section 2.1.1): there is no

@@ -2,7 +2,7 @@
 
 Every field carries its SI unit in its name or docstring. Values the paper misprints or
 leaves unpublished are set here, and the reading behind each is written beside it (see
-``/work/shared/PAPER-NOTES.md``, "Misprints" and "What the paper leaves unpublished").
+the README's "Readings of the paper").
 
 How the two masses of the paper fit together (Eq. 1 against Eq. 2)
 -------------------------------------------------------------------

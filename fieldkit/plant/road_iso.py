@@ -25,7 +25,7 @@ with ``n_c = 0.011 1/m`` (the paper's "n0", a low-wavenumber cut-off) and
 ``"iso"`` convention. The usual unit-intensity white noise (two-sided PSD 1, per-sample
 variance ``1/dt``, Simulink's band-limited white noise with power 1) doubles the PSD: the
 ``"paper"`` convention, with which the paper's passive figures (Table 4) are consistent
-(see PAPER-NOTES.md).
+(see the README's "Readings of the paper").
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ The paper's text: "an obstacle excitation with a bulge height of 0.1 m and a len
 first 10 s. Read literally (a smooth 0.1 m x 5 m bump under both sides at 1 m/s) this gives
 a body ptp of about 0.07-0.17 m/s^2, 50-100x below Table 3's 7.737 m/s^2, and no roll at
 all while Table 3 reports 2.052 rad/s^2. Table 3 needs input content near 2 Hz under one
-side only. The readings of PAPER-NOTES.md are kept as presets, all under the left wheels:
+side only. The readings of Table 3's obstacle are kept as presets, all under the left wheels:
 
 ``"fast-bump"`` (the default behind the road name ``"obstacle"``)
     The printed 1-cos bump, 0.1 m high and 5 m long, crossed at 10 m/s (the paper's
