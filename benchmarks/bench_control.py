@@ -24,11 +24,11 @@ import numpy as np
 
 from fieldkit.control import model_io
 from fieldkit.control.registry import default_path, get_controller
-from fieldkit.control.studies import fig8_data
 from fieldkit.control.training.hybrid import TrainHyper, train
-from fieldkit.plant.engine import simulate
 from fieldkit.plant.params import get_preset
-from fieldkit.plant.road import make_wheel_inputs
+from fieldkit.plant.road.profile import make_wheel_inputs
+from fieldkit.sim.engine import simulate
+from fieldkit.studies.tables import fig8_data
 
 CONTROLLERS = ("passive", "skyhook", "lqr", "ts-fixed", "vu-ts", "bp-ts", "afsa-bp-ts")
 

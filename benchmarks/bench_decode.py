@@ -175,7 +175,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from fieldkit.recording import write_recording
-    from fieldkit.recording.example import example_recording
+    from tests.recording.example import example_recording
 
     rec = example_recording(args.duration, seed=0)
     samples = rec.analog().n_values

@@ -1,7 +1,7 @@
 """From one campaign to a fleet: ingest + per-run metrics on a process pool and on Dask.
 
 Builds (once, cached in ``--fleet-dir``) a synthetic fleet of short runs with
-:func:`fieldkit.fleet.build_fleet` (default 12 sprayers x 7 campaigns x 3 controllers x 4
+:func:`fieldkit.campaign.fleet.build_fleet` (default 12 sprayers x 7 campaigns x 3 controllers x 4
 runs of 5 s = 1,008 runs), then for each fleet size (the first N recordings: one campaign,
 ten, the whole fleet) and each executor (local process pool, Dask ``LocalCluster``) with 1
 and 2 workers, times **ingest + per-run metrics** into a fresh store:
@@ -38,9 +38,11 @@ from pathlib import Path
 
 import psutil
 
-from fieldkit.cluster import DaskExecutor, Executor, ProcessExecutor, ingest_on, metrics_on
-from fieldkit.errors import ParameterError
-from fieldkit.fleet import FleetPlan, build_fleet, fleet_subset, load_fleet
+from fieldkit.campaign.fleet import FleetPlan, build_fleet, fleet_subset, load_fleet
+from fieldkit.checks.tasks import metrics_on
+from fieldkit.core.errors import ParameterError
+from fieldkit.core.executor import DaskExecutor, Executor, ProcessExecutor
+from fieldkit.ingest.tasks import ingest_on
 from fieldkit.store import RunStore
 
 MB = 1024.0**2

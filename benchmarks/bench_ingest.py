@@ -5,7 +5,7 @@ most 30 s on 2 cores.
 
 Without ``--dir`` the benchmark writes its own campaign first (not timed): ``--runs``
 recordings of ``--duration`` seconds with every topic of the recording contract
-(:func:`fieldkit.recording.example.example_recording`: the Table 5 sensor models, 12 DAQ
+(:func:`tests.recording.example.example_recording`: the Table 5 sensor models, 12 DAQ
 channels at 1 kHz, the IMU at 200 Hz, speed, valve commands, controller state, oil
 temperature), as MCAP. It then times
 
@@ -32,8 +32,8 @@ from pathlib import Path
 
 def write_campaign(out: Path, runs: int, duration_s: float) -> None:
     """``runs`` example recordings (3 controllers in turn) as MCAP files in ``out``."""
-    from fieldkit.recording.example import example_recording
     from fieldkit.recording.mcap import write_mcap
+    from tests.recording.example import example_recording
 
     controllers = ("passive", "bp-ts", "afsa-bp-ts")
     for i in range(runs):

@@ -18,10 +18,10 @@ import time
 
 import numpy as np
 
-from fieldkit.plant.engine import simulate
 from fieldkit.plant.params import get_preset
-from fieldkit.plant.reference import simulate_reference
-from fieldkit.plant.road import make_wheel_inputs
+from fieldkit.plant.road.profile import make_wheel_inputs
+from fieldkit.sim.engine import simulate
+from fieldkit.sim.reference import simulate_reference
 
 
 def main() -> None:

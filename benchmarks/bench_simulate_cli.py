@@ -5,7 +5,7 @@ imports excluded) against the compiled engine alone, both measured in the same r
 
 The command path is :func:`fieldkit.cli.main` as the console script calls it: argument
 parsing, the output check, the road, the engine, the Parquet file and the printed metrics.
-The engine path is :func:`fieldkit.plant.engine.simulate` on the same road, already built.
+The engine path is :func:`fieldkit.sim.engine.simulate` on the same road, already built.
 Target (issue 11, item 7): >= 500x real time for a 500 s run on one core. Wall time and
 process CPU time are printed: on a shared machine the wall time includes waiting for a
 core, the CPU time does not. Run it on one core with ``taskset -c 0`` and one BLAS thread.
@@ -24,9 +24,9 @@ from functools import partial
 from pathlib import Path
 
 from fieldkit.cli import main as cli_main
-from fieldkit.plant.engine import simulate
 from fieldkit.plant.params import get_preset
-from fieldkit.plant.road import make_wheel_inputs
+from fieldkit.plant.road.profile import make_wheel_inputs
+from fieldkit.sim.engine import simulate
 
 
 def _timed(run: Callable[[], object], repeats: int) -> tuple[float, float]:

@@ -7,6 +7,6 @@ The package is organised by pipeline stage: ``plant`` (sprayer model and roads),
 """
 
 from fieldkit._version import __version__
-from fieldkit.errors import FieldkitError
+from fieldkit.core.errors import FieldkitError
 
 __all__ = ["FieldkitError", "__version__"]

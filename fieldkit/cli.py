@@ -1,7 +1,7 @@
 """The ``fieldkit`` command line.
 
 A thin layer: it parses arguments, imports the heavy modules only after parsing (so
-``--help`` is instant), calls the library, and turns a :class:`~fieldkit.errors.FieldkitError`
+``--help`` is instant), calls the library, and turns a :class:`~fieldkit.core.errors.FieldkitError`
 into one line on stderr and a non-zero exit status, never a traceback.
 """
 
@@ -19,11 +19,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from fieldkit._version import __version__
-from fieldkit.errors import FieldkitError, ParameterError
+from fieldkit.core.errors import FieldkitError, ParameterError
 
 if TYPE_CHECKING:
     from fieldkit.analysis.spectra import WelchSettings
-    from fieldkit.cluster.executor import Executor
+    from fieldkit.core.executor import Executor
 
 KMH = 1.0 / 3.6
 """One km/h in m/s: the CLI takes speeds in km/h as test engineers say them."""
@@ -45,7 +45,7 @@ def _positive(kind: type[float] | type[int]) -> Callable[[str], float | int]:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from fieldkit.simulation import run_simulation
+    from fieldkit.sim.scenario import run_simulation
 
     outcome = run_simulation(
         road=args.road,
@@ -65,7 +65,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_road(args: argparse.Namespace) -> int:
-    from fieldkit.simulation import road_profile
+    from fieldkit.sim.scenario import road_profile
 
     table = road_profile(
         road_class=args.road_class,
@@ -77,7 +77,7 @@ def _cmd_road(args: argparse.Namespace) -> int:
         fs_hz=args.fs,
         fade_in_s=args.fade_in,
     )
-    from fieldkit.simulation import road_convention, write_parquet_atomic
+    from fieldkit.sim.scenario import road_convention, write_parquet_atomic
 
     write_parquet_atomic(table, Path(args.out))
     conv = road_convention(args.preset, args.convention)
@@ -86,8 +86,8 @@ def _cmd_road(args: argparse.Namespace) -> int:
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
-    from fieldkit.plant.calibrate import calibrate_paper_preset
     from fieldkit.plant.params import get_preset
+    from fieldkit.studies.calibrate_plant import calibrate_paper_preset
 
     start = get_preset(args.start) if args.start else None
     tables = ("table4",) if args.table4_only else ("table4", "table3")
@@ -100,9 +100,9 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from fieldkit.control import model_io
-    from fieldkit.control.training.defaults import fnn_controller, provenance, tune_pipeline
     from fieldkit.control.training.hybrid import train
     from fieldkit.control.training.target import ERROR_RATE_DEFINITION
+    from fieldkit.sim.tuning.defaults import fnn_controller, provenance, tune_pipeline
 
     pipe = tune_pipeline(args.actuator)
     res = train(args.method, args.seed, pipe.data)
@@ -178,7 +178,8 @@ def _cmd_ingest(args: argparse.Namespace) -> int:
         force=args.force, time_base=args.time_base, max_decompressed=args.max_decompressed
     )
     if args.scheduler or args.cluster:
-        from fieldkit.cluster import executor_from_options, ingest_on
+        from fieldkit.core.executor import executor_from_options
+        from fieldkit.ingest.tasks import ingest_on
 
         with executor_from_options(args.scheduler, args.cluster, args.workers) as ex:
             report = ingest_on(
@@ -244,7 +245,8 @@ def _cmd_campaign_simulate(args: argparse.Namespace) -> int:
     from fieldkit.campaign.synth import simulate_campaign
 
     if args.scheduler or args.cluster:
-        from fieldkit.cluster import executor_from_options, simulate_on
+        from fieldkit.campaign.tasks import simulate_on
+        from fieldkit.core.executor import executor_from_options
 
         with executor_from_options(args.scheduler, args.cluster, args.workers) as ex:
             summary = simulate_on(ex, args.plan, Path(args.out), args.seed, args.runs)
@@ -255,8 +257,8 @@ def _cmd_campaign_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_campaign_calibrate(args: argparse.Namespace) -> int:
-    from fieldkit.campaign.calibrate import calibrate_field_section
     from fieldkit.campaign.plan import load_plan
+    from fieldkit.studies.calibrate_section import calibrate_field_section
 
     plan = load_plan(args.plan) if args.plan else None
     print(calibrate_field_section(plan, n_runs=args.runs))
@@ -365,7 +367,7 @@ def _executor(args: argparse.Namespace) -> Iterator[Executor | None]:
     if not (args.scheduler or args.cluster):
         yield None
         return
-    from fieldkit.cluster import executor_from_options
+    from fieldkit.core.executor import executor_from_options
 
     with executor_from_options(args.scheduler, args.cluster, None) as ex:
         yield ex
@@ -407,7 +409,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     tables = []
     figures = []
     if args.with_studies:
-        from fieldkit.paper_studies import Fig8Curves, default_fig8_path, run_studies
+        from fieldkit.studies.suite import Fig8Curves, default_fig8_path, run_studies
 
         fig8_path = Path(args.fig8) if args.fig8 else default_fig8_path()
         curves = Fig8Curves.from_json(fig8_path.read_text()) if fig8_path.exists() else None
@@ -472,13 +474,13 @@ def _add_report(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from fieldkit import paper_studies as ps
+    from fieldkit.studies import suite as ps
 
     if args.study_command == "fig8":
         curves = ps.compute_fig8(tuple(range(args.seeds)), actuator=args.actuator)
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
-        from fieldkit.store.atomic import atomic_write_bytes
+        from fieldkit.core.atomic import atomic_write_bytes
 
         atomic_write_bytes(out, curves.to_json().encode())
         print(f"Fig. 8, median final error rate over seeds {list(curves.seeds)} [%]:")
@@ -488,12 +490,12 @@ def _cmd_study(args: argparse.Namespace) -> int:
         print(f"wrote {out}")
         return 0
     if args.study_command == "limits":
-        from fieldkit.control.limits import limits_report
+        from fieldkit.studies.limits import limits_report
 
         print(limits_report(args.actuator))
         return 0
     if args.study_command == "fig5":
-        from fieldkit.control.tracking import fig5_study
+        from fieldkit.studies.fig5 import fig5_study
 
         print(fig5_study(args.seed, steady_state=True).to_pandas().to_string())
         return 0
@@ -559,7 +561,7 @@ def _add_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         description="The stability bound of the sampled inertial term (closed form, linearised "
         "plant, nonlinear plant), a roll-channel gain scan, the spread of J over the "
         "fixed, classic and FNN universes and, with --actuator valve, the shipped gains on a "
-        "valve with more flow or less lag; training roads only (fieldkit.control.limits).",
+        "valve with more flow or less lag; training roads only (fieldkit.studies.limits).",
     )
     lim.add_argument("--actuator", choices=("valve", "ideal"), default="ideal")
     lim.set_defaults(handler=_cmd_study)

@@ -88,9 +88,9 @@ def run_demo(
     from fieldkit.campaign.plan import default_plan
     from fieldkit.campaign.synth import simulate_campaign
     from fieldkit.ingest import ingest_directory
-    from fieldkit.paper_studies import Fig8Curves, default_fig8_path, run_studies
     from fieldkit.report.build import report_from_runs
     from fieldkit.store import RunStore
+    from fieldkit.studies.suite import Fig8Curves, default_fig8_path, run_studies
 
     paths = DemoPaths.under(Path(root))
     t_start = time.perf_counter()

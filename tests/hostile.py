@@ -111,7 +111,7 @@ PRELOAD = (
     "fieldkit.ingest",
     "fieldkit.recording",
     "fieldkit.store",
-    "fieldkit.simulation",
+    "fieldkit.sim.scenario",
 )
 """Modules the fork server imports once; each child starts from them."""
 _THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from fieldkit.demo import DemoPaths, run_demo
-from fieldkit.simulation import run_simulation
+from fieldkit.sim.scenario import run_simulation
 
 
 @pytest.mark.slow

@@ -16,8 +16,9 @@ import pandas as pd
 import pytest
 from nbclient import NotebookClient
 
-from fieldkit.cluster import ProcessExecutor, ingest_on
-from fieldkit.fleet import FleetPlan, build_fleet, sprayer_of
+from fieldkit.campaign.fleet import FleetPlan, build_fleet, sprayer_of
+from fieldkit.core.executor import ProcessExecutor
+from fieldkit.ingest.tasks import ingest_on
 from fieldkit.store import RunStore
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "04_fleet_query.ipynb"

@@ -36,7 +36,6 @@ from fieldkit.analysis.selection import (
     SelectionCriteria,
     SelectionResult,
     SelectionWeights,
-    runs_from_store,
     select_best_runs,
 )
 from fieldkit.analysis.spectra import Spectrum, WelchSettings, band_power, main_frequency, welch_psd
@@ -94,7 +93,6 @@ __all__ = [
     "relative_change",
     "rms",
     "running_rms",
-    "runs_from_store",
     "select_best_runs",
     "select_window",
     "summarize",

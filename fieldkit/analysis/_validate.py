@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from fieldkit.errors import AnalysisError
+from fieldkit.core.errors import AnalysisError
 
 
 def as_signal(x: ArrayLike, name: str, *, min_len: int = 1) -> np.ndarray:

@@ -49,7 +49,7 @@ from scipy import fft as sfft
 from scipy import signal
 
 from fieldkit.analysis._validate import as_signal, check_rate
-from fieldkit.errors import AnalysisError, ParameterError, unknown_name
+from fieldkit.core.errors import AnalysisError, ParameterError, unknown_name
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -451,7 +451,7 @@ class ComfortResult:
         """The weighted signal and its running RMS against time."""
         import matplotlib.pyplot as plt
 
-        from fieldkit.report.style import axis_label
+        from fieldkit.core.units import axis_label
 
         fig, ax = plt.subplots()
         t = np.arange(self.weighted.size) / self.fs_hz

@@ -31,8 +31,8 @@ from fieldkit.analysis.metrics import improvement_rate, rms
 from fieldkit.analysis.selection import SelectionResult
 from fieldkit.analysis.statistics import ControllerComparison, compare_controllers, summarize
 from fieldkit.analysis.tables import BODY_METRICS, ComparisonTable, MetricSpec
-from fieldkit.errors import AnalysisError, ParameterError
-from fieldkit.run import Run
+from fieldkit.core.errors import AnalysisError, ParameterError
+from fieldkit.core.run import Run
 
 CONTROLLER_LABELS: Mapping[str, str] = {
     "passive": "Passive suspension",

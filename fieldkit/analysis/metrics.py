@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from fieldkit.analysis._validate import as_signal
-from fieldkit.errors import AnalysisError
+from fieldkit.core.errors import AnalysisError
 
 
 def select_window(

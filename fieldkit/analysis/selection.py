@@ -45,17 +45,13 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 from scipy import integrate, signal
 
-from fieldkit.errors import AnalysisError, ParameterError
-from fieldkit.run import Run
-
-if TYPE_CHECKING:
-    from fieldkit.store import RunStore
+from fieldkit.core.errors import AnalysisError, ParameterError
+from fieldkit.core.run import Run
 
 COMPONENTS: tuple[str, ...] = (
     "speed_mean",
@@ -410,11 +406,6 @@ def _pair_similarity(
 
 
 # --- the selection -------------------------------------------------------------------
-
-
-def runs_from_store(store: RunStore, campaign: str | None = None) -> list[Run]:
-    """Every stored run of ``campaign`` (usable or not: selection reports the unusable)."""
-    return [store.get(m.run_id) for m in store.runs(campaign=campaign)]
 
 
 def _exp_score(err: float, scale: float) -> float:

@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike
 from scipy import signal
 
 from fieldkit.analysis._validate import as_signal, check_rate
-from fieldkit.errors import AnalysisError, ParameterError
+from fieldkit.core.errors import AnalysisError, ParameterError
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -254,7 +254,7 @@ class Spectrum:
         """
         import matplotlib.pyplot as plt
 
-        from fieldkit.report.style import axis_label
+        from fieldkit.core.units import axis_label
 
         if ax is None:
             fig, ax = plt.subplots()

@@ -35,7 +35,7 @@ from numpy.typing import ArrayLike
 from scipy import special, stats
 
 from fieldkit.analysis._validate import as_signal
-from fieldkit.errors import AnalysisError, ParameterError, unknown_name
+from fieldkit.core.errors import AnalysisError, ParameterError, unknown_name
 
 Alternative = Literal["two-sided", "greater", "less"]
 _ALTERNATIVES = ("two-sided", "greater", "less")

@@ -23,8 +23,8 @@ from types import MappingProxyType
 import pandas as pd
 
 from fieldkit.analysis.metrics import improvement_rate
-from fieldkit.errors import AnalysisError, ReportError, unknown_name
-from fieldkit.store.atomic import atomic_write_bytes
+from fieldkit.core.atomic import atomic_write_bytes
+from fieldkit.core.errors import AnalysisError, ReportError, unknown_name
 
 
 @dataclass(frozen=True)

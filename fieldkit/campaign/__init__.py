@@ -7,10 +7,9 @@ the calibration of its road section.
 * :mod:`.runs`: what differs between runs, one run's simulation;
 * :mod:`.faults`: the bad runs on purpose;
 * :mod:`.synth`: :func:`simulate_campaign`, the recordings, manifest and truth files;
-* :mod:`.calibrate`: :func:`calibrate_field_section` to Table 6's passive row.
+
 """
 
-from fieldkit.campaign.calibrate import FieldCalibration, calibrate_field_section
 from fieldkit.campaign.plan import (
     CampaignPlan,
     FaultPlan,
@@ -28,8 +27,6 @@ __all__ = [
     "CampaignPlan",
     "CampaignSummary",
     "FaultPlan",
-    "FieldCalibration",
-    "calibrate_field_section",
     "default_plan",
     "default_plan_path",
     "load_plan",

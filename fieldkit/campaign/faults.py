@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from mcap.reader import make_reader
 
-from fieldkit.errors import RecordingError
+from fieldkit.core.errors import RecordingError
 from fieldkit.recording.model import AnalogStream
 
 

@@ -11,7 +11,7 @@ The default plan, ``fieldkit/data/campaigns/paper-field.toml`` (:func:`default_p
 the paper's field trial (section 3.2): the ``paper`` sprayer on the valve actuator, three
 controllers x 20 runs x 50 s at 15 km/h over one straight section, 60 s rest between runs,
 and three deliberately bad runs. Its road-section parameters come from
-:func:`fieldkit.campaign.calibrate.calibrate_field_section`.
+:func:`fieldkit.studies.calibrate_section.calibrate_field_section`.
 """
 
 from __future__ import annotations
@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fieldkit._schema import load_toml, suggestion
 from fieldkit.campaign.tomlio import build, fail, table_lines, toml_value
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
+from fieldkit.core.schema import load_toml, suggestion
 
 ORDERS: tuple[str, ...] = ("blocked", "interleaved")
 """Trial orders: ``blocked`` drives all runs of one controller in a row (the paper:
@@ -115,7 +115,7 @@ class SectionPlan:
     """Low-wavenumber cut-off of the PSD [1/m] (Eq. 8's n_0)."""
     coherence_rho: float = 0.0
     """Share of the random surface common to the whole width [-]
-    (:class:`fieldkit.plant.road_section.Coherence`)."""
+    (:class:`fieldkit.plant.road.section.Coherence`)."""
     lateral_scale: float = 1.0
     """Lateral stretch of the isotropic part [-] (1: isotropic)."""
     seed: int = 0
@@ -345,7 +345,7 @@ def load_plan(path: str | Path) -> CampaignPlan:
 
 def default_plan_path(name: str = DEFAULT_PLAN_NAME) -> Path:
     """Path of a plan shipped in ``fieldkit/data/campaigns``."""
-    from fieldkit._data import data_path
+    from fieldkit.core.data import data_path
 
     return data_path("campaigns", f"{name}.toml")
 

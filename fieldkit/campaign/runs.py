@@ -27,9 +27,9 @@ from fieldkit.campaign.plan import KMH, CampaignPlan, FaultPlan, SectionPlan
 from fieldkit.campaign.section import FieldSection
 from fieldkit.campaign.thermal import plant_at_temperature, schedule
 from fieldkit.control.base import Controller
-from fieldkit.plant.engine import simulate
 from fieldkit.plant.params import PlantParams, get_preset
-from fieldkit.plant.result import SimulationResult
+from fieldkit.sim.engine import simulate
+from fieldkit.sim.result import SimulationResult
 
 FloatArray = NDArray[np.float64]
 RAMP_S = 2.0

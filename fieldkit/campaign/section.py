@@ -13,9 +13,9 @@ plan, so it can be changed) is an undulation centred on ``wheelbase / 3 = 1.533 
 narrow Gaussian band (2 % relative bandwidth: patches of ~10 m), in each wheel track, the
 two tracks partly correlated. Its amplitude, the random surface's roughness and the
 tracks' correlation are the three unpublished quantities fitted to Table 6's passive row
-(:mod:`fieldkit.campaign.calibrate`); the active runs are never part of that fit.
+(:mod:`fieldkit.studies.calibrate_section`); the active runs are never part of that fit.
 
-The random part is :class:`fieldkit.plant.road_section.RoadSection` (exact profiles at any
+The random part is :class:`fieldkit.plant.road.section.RoadSection` (exact profiles at any
 lateral position, isotropic coherence by default); its PSD level is set to the plan's
 ``roughness_gd_n0_m3`` by scaling the class-D draw, which changes no random number. The
 undulation belongs to the wheel tracks (ruts): a sideways offset of a run moves the wheels
@@ -33,10 +33,10 @@ from numpy.typing import NDArray
 from scipy import interpolate
 
 from fieldkit.campaign.plan import CorrugationPlan, SectionPlan
-from fieldkit.errors import RoadError
-from fieldkit.plant.road_inputs import WheelInputs
-from fieldkit.plant.road_iso import ISO8608_CLASSES, road_class
-from fieldkit.plant.road_section import Coherence, RoadSection, drive_section
+from fieldkit.core.errors import RoadError
+from fieldkit.plant.road.inputs import WheelInputs
+from fieldkit.plant.road.iso import ISO8608_CLASSES, road_class
+from fieldkit.plant.road.section import Coherence, RoadSection, drive_section
 
 FloatArray = NDArray[np.float64]
 

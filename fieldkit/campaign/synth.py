@@ -50,14 +50,14 @@ from fieldkit.campaign.faults import drop_blocks, truncate_mid_chunk
 from fieldkit.campaign.plan import CampaignPlan, default_plan, load_plan, write_plan
 from fieldkit.campaign.runs import RunSpec, SimulatedRun, plan_runs, simulate_run
 from fieldkit.campaign.thermal import temperature_curve
-from fieldkit.errors import FieldkitError, ParameterError, RecordingError
-from fieldkit.plant.signals import CORNERS, D_ALPHA1, D_ALPHA2, D_BETA, D_MODE
+from fieldkit.core.errors import FieldkitError, ParameterError, RecordingError
+from fieldkit.core.signals import CORNERS, D_ALPHA1, D_ALPHA2, D_BETA, D_MODE
 from fieldkit.recording import schemas
 from fieldkit.recording.model import MessageStream, Recording
 from fieldkit.sensors import SensorTruth, sensor_set
 
 if TYPE_CHECKING:
-    from fieldkit.cluster.executor import Executor
+    from fieldkit.core.executor import Executor
 
 TABLE6_PASSIVE: tuple[float, float, float] = (1.831, 0.923, 0.358)
 """Table 6, passive field RMS: body [m/s^2], pitch [rad/s^2], roll [rad/s^2]."""
@@ -321,7 +321,7 @@ def run_one(plan: CampaignPlan, spec: RunSpec, out_dir: str | Path) -> dict[str,
         truth_dir = out / TRUTH_DIR
         truth_dir.mkdir(parents=True, exist_ok=True)
         every = round(plan.runs.fs_hz / plan.recording.truth_rate_hz)
-        from fieldkit.simulation import write_parquet_atomic
+        from fieldkit.sim.scenario import write_parquet_atomic
 
         write_parquet_atomic(truth_frame(sim, every), truth_dir / f"{spec.stem}.parquet")
     except FieldkitError as err:
@@ -407,7 +407,7 @@ def simulate_campaign(
     FieldkitError
         A run failed (the message names it).
     """
-    from fieldkit.cluster.executor import ProcessExecutor, SerialExecutor
+    from fieldkit.core.executor import ProcessExecutor, SerialExecutor
 
     n_workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
     if n_workers < 1:
@@ -435,16 +435,16 @@ def simulate_into(
 ) -> CampaignSummary:
     """Simulate a campaign with one task per run on ``executor`` (None: this process) into
     ``out_dir``, all or nothing: :func:`simulate_campaign` and
-    :func:`fieldkit.cluster.simulate_on` both run this.
+    :func:`fieldkit.campaign.tasks.simulate_on` both run this.
 
     Raises
     ------
     FieldkitError
         A run failed (the message names it and says that ``out_dir`` was left as it was).
     """
-    from fieldkit.cluster.executor import map_runs
-    from fieldkit.cluster.tasks import SimulateItem, simulate_task
-    from fieldkit.progress import run_progress
+    from fieldkit.campaign.tasks import SimulateItem, simulate_task
+    from fieldkit.core.executor import map_runs
+    from fieldkit.core.progress import run_progress
 
     tic = time.perf_counter()
     out = Path(out_dir)
@@ -527,7 +527,7 @@ def prepare_campaign(
 ) -> tuple[CampaignPlan, list[RunSpec]]:
     """The plan as it will be simulated (seed and run count applied), written to
     ``out_dir/campaign.toml``, and its runs in trial order. Shared by
-    :func:`simulate_campaign` and the cluster path (:func:`fieldkit.cluster.simulate_on`),
+    :func:`simulate_campaign` and the cluster path (:func:`fieldkit.campaign.tasks.simulate_on`),
     so both write the same bytes."""
     p = _resolve(plan)
     if seed is not None:

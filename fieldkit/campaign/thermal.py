@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fieldkit.campaign.plan import CampaignPlan, ThermalPlan
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
 from fieldkit.plant.params import PlantParams
 
 ABSOLUTE_ZERO_DEGC = -273.15

@@ -2,7 +2,7 @@
 
 Generic over the frozen dataclasses of :mod:`fieldkit.campaign.plan`: each field's type
 hint says what a TOML value must be; every error names the file, the table and the key, and
-an unknown key comes with the nearest valid one (the checks live in :mod:`fieldkit._schema`).
+an unknown key comes with the nearest valid one (the checks live in :mod:`fieldkit.core.schema`).
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import typing
 from collections.abc import Callable
 from typing import Any
 
-from fieldkit import _schema
-from fieldkit.errors import ParameterError
+from fieldkit.core import schema as _schema
+from fieldkit.core.errors import ParameterError
 
 
 def fail(source: str, where: str, what: str) -> ParameterError:

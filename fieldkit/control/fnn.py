@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from fieldkit.control.fuzzy import N_RULES, N_SETS, UNIVERSE_E
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
 
 N_IN = 2
 """Network inputs: normalised sprung acceleration and velocity."""

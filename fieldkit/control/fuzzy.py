@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
 
 N_SETS = 7
 """Fuzzy sets per input (NB, NM, NS, ZO, PS, PM, PB)."""

@@ -20,7 +20,7 @@ Allocation (PAPER-NOTES, "Readings to choose"). Two are implemented:
   accelerations, whose modes sit at very different frequencies (roll ~0.7 Hz, heave
   ~2.8 Hz, pitch ~4.1 Hz); separate channels get separate scales, whereas four identical
   corner controllers see a mixture of the three modes and must compromise between them.
-  Measured in :mod:`fieldkit.control.studies` (``allocation_study``).
+  Measured in :mod:`fieldkit.studies.tables` (``allocation_study``).
 * ``allocation="corner"``: four identical corner controllers, each fed by its strut-top
   sprung acceleration and the observer's corner sprung velocity (the paper's literal
   "sprung mass acceleration + velocity estimate" per strut).
@@ -52,7 +52,7 @@ term, the LQR peer's ``-K x_hat`` on the same observer; since the rule weights s
 With silent channels it *is* the LQR peer (tested to 1e-12); the tuning then shapes the
 fuzzy channels on top of it, and the variable universe and the FNN act on those channels.
 Which structure ships is decided by the training J
-(:mod:`fieldkit.control.training.defaults`); the paper's two-input form stays available
+(:mod:`fieldkit.sim.tuning.defaults`); the paper's two-input form stays available
 as ``afsa-bp-ts-2in``.
 
 The compiled step is :func:`fieldkit.control.fuzzy_kernel.fuzzy_step` (parameter layout
@@ -92,7 +92,7 @@ from fieldkit.control.fuzzy_kernel import (
 )
 from fieldkit.control.kernels import KIND_FUZZY
 from fieldkit.control.observer_kernel import observer_state_size, repack
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
 
 UNIVERSES: tuple[str, ...] = ("fixed", "classic", "fnn")
 """Valid ``universe`` choices."""
@@ -160,7 +160,7 @@ class FuzzyController(Controller):
     f_max_n
         Own saturation of each corner command [N] (inf: only the actuator limits); the
         shipped controllers take the peers' start-up guard
-        (:func:`fieldkit.control.linear_tune.force_limit`).
+        (:func:`fieldkit.control.gains.force_limit`).
     state_gain
         Optional full-state term of the consequents, shape (4, n) with ``n`` the observer's
         state count [N per state unit]: every corner command gets ``-state_gain @ x_hat``

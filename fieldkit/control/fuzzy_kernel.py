@@ -31,7 +31,7 @@ from fieldkit.control.observer_kernel import (
     observer_step,
     subtract_state_feedback,
 )
-from fieldkit.plant.signals import (
+from fieldkit.core.signals import (
     D_ALPHA1,
     D_ALPHA2,
     D_BETA,

@@ -1,6 +1,6 @@
 """Compiled controller kernels, dispatched by an integer kind inside the simulation loop.
 
-The plant engine (``fieldkit.plant.engine``) calls :func:`control_step` once per control
+The plant engine (``fieldkit.sim.engine``) calls :func:`control_step` once per control
 tick from inside its compiled loop, so a whole closed-loop run stays in machine code.
 
 Contract (all arrays float64, all mutated in place where said):
@@ -13,11 +13,11 @@ Contract (all arrays float64, all mutated in place where said):
 * ``s``: state vector (observer states, filters, memories); the engine passes the same
   array at every tick and zeroes nothing, so the controller owns its initial value
   (``Controller.initial_state()``).
-* ``y``: measurement vector, layout in :mod:`fieldkit.plant.signals` (``Y_*``).
+* ``y``: measurement vector, layout in :mod:`fieldkit.core.signals` (``Y_*``).
 * ``dt``: control period [s].
 * ``u``: output, four commanded active forces FL..RR [N], positive pushes the body up.
   The actuator model of the plant turns them into valve voltages and delivered force.
-* ``d``: output, diagnostics (``D_*`` in :mod:`fieldkit.plant.signals`).
+* ``d``: output, diagnostics (``D_*`` in :mod:`fieldkit.core.signals`).
 """
 
 from __future__ import annotations

@@ -44,7 +44,7 @@ from fieldkit.control import observer_kernel as ok
 from fieldkit.control.base import Controller
 from fieldkit.control.kernels import KIND_LQR, KIND_SKYHOOK
 from fieldkit.control.observer import KalmanTuning, ObserverModel, discretise, pack_discrete
-from fieldkit.errors import ControllerError, ParameterError
+from fieldkit.core.errors import ControllerError, ParameterError
 
 
 def allocation_matrix(corner_x_m: np.ndarray, corner_y_m: np.ndarray) -> np.ndarray:

@@ -34,7 +34,7 @@ import numpy as np
 from fieldkit._version import __version__
 from fieldkit.control.fuzzy import ClassicAlpha, RuleBase
 from fieldkit.control.fuzzy_controller import ChannelScales, FuzzyController
-from fieldkit.errors import ControllerError, FieldkitError
+from fieldkit.core.errors import ControllerError, FieldkitError
 
 FORMAT = "fieldkit-controller"
 FORMAT_VERSION = 2

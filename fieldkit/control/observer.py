@@ -49,13 +49,9 @@ import numpy as np
 import scipy.linalg
 
 from fieldkit.control import observer_kernel as ok
-from fieldkit.control.observer_result import OUTPUT_NAMES as OUTPUT_NAMES
-from fieldkit.control.observer_result import ObserverResult as ObserverResult
-from fieldkit.control.observer_result import measurements_from_states as measurements_from_states
-from fieldkit.control.observer_result import sensor_noise as sensor_noise
-from fieldkit.control.observer_result import truth_from_states as truth_from_states
-from fieldkit.errors import AnalysisError, ControllerError, ParameterError, unknown_name
-from fieldkit.plant import signals as sig
+from fieldkit.control.observer_result import ObserverResult
+from fieldkit.core import signals as sig
+from fieldkit.core.errors import AnalysisError, ControllerError, ParameterError, unknown_name
 
 N_PLANT = 14
 """Number of states of the plant's linear model."""
@@ -542,7 +538,7 @@ class KalmanObserver:
         if y.ndim != 2 or y.shape[1] != sig.N_Y:
             raise AnalysisError(
                 f"observer input y has shape {y.shape}; expected (N, {sig.N_Y}) in the "
-                "layout of fieldkit.plant.signals"
+                "layout of fieldkit.core.signals"
             )
         uu = np.zeros((n_samples, 4)) if u is None else np.asarray(u, dtype=np.float64)
         if uu.shape != (n_samples, 4):
@@ -589,3 +585,24 @@ def _run_kernel(p: np.ndarray, s: np.ndarray, y: np.ndarray, u: np.ndarray) -> n
         ok.observer_step(p, s, 0, y[k])
         out[k] = s[: ok.N_OUT]
     return out
+
+
+def sensor_noise(tuning: KalmanTuning, n_samples: int, seed: int | list[int]) -> np.ndarray:
+    """Seeded white sensor noise (n_samples, N_Y) at the levels of ``tuning`` [SI].
+
+    Only the channels of the sensor groups get noise (the others are zero); draw it once
+    and pass it to the engine (``meas_noise``) or add it to recorded truth.
+    """
+    rng = np.random.default_rng(seed)
+    std = np.zeros(sig.N_Y)
+    std[sig.Y_BODY_ACC] = tuning.acc_noise_mps2
+    std[sig.Y_CORNER_ACC : sig.Y_CORNER_ACC + 4] = tuning.acc_noise_mps2
+    std[sig.Y_PITCH_ACC] = std[sig.Y_ROLL_ACC] = tuning.angular_acc_noise_radps2
+    std[sig.Y_PITCH_RATE] = std[sig.Y_ROLL_RATE] = tuning.gyro_noise_radps
+    std[sig.Y_DEFL : sig.Y_DEFL + 4] = tuning.defl_noise_m
+    return rng.standard_normal((n_samples, sig.N_Y)) * std
+
+
+def truth_from_states(x: np.ndarray, q_m: np.ndarray, model: ObserverModel) -> np.ndarray:
+    """True observer outputs (N, 19) of simulated plant states (N, 14) and road (N, 4)."""
+    return np.asarray(np.hstack([x, q_m]) @ model.h.T)

@@ -66,7 +66,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from fieldkit.errors import ControllerError
+from fieldkit.core.errors import ControllerError
 
 OBS_VS = 0
 """Offset of the four corner sprung velocities FL..RR [m/s]."""
@@ -112,7 +112,7 @@ def pack_matrices(
     h
         Output map, shape (N_OUT, n): rows in the order of the ``OBS_*`` outputs.
     y_index
-        The m indices into the measurement vector ``y`` (``fieldkit.plant.signals.Y_*``).
+        The m indices into the measurement vector ``y`` (``fieldkit.core.signals.Y_*``).
 
     Returns
     -------
@@ -234,7 +234,7 @@ def observer_step(p: np.ndarray, s: np.ndarray, s_offset: int, y: np.ndarray) ->
     s
         Controller state; the observer's slice starts at ``s_offset`` and is updated in place.
     y
-        Measurement vector (layout ``fieldkit.plant.signals``).
+        Measurement vector (layout ``fieldkit.core.signals``).
     """
     n = int(p[0])
     m = int(p[1])

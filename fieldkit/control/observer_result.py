@@ -10,20 +10,16 @@ import numpy as np
 import pandas as pd
 
 from fieldkit.control.tracking import tracking_index
-from fieldkit.errors import AnalysisError, unknown_name
-from fieldkit.plant import signals as sig
+from fieldkit.core import signals as sig
+from fieldkit.core.errors import AnalysisError, unknown_name
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
-
-    from fieldkit.control.observer import KalmanTuning, ObserverModel
 
 __all__ = [
     "OUTPUT_NAMES",
     "ObserverResult",
     "measurements_from_states",
-    "sensor_noise",
-    "truth_from_states",
 ]
 
 OUTPUT_NAMES: tuple[str, ...] = (
@@ -112,22 +108,6 @@ class ObserverResult:
         return fig
 
 
-def sensor_noise(tuning: KalmanTuning, n_samples: int, seed: int | list[int]) -> np.ndarray:
-    """Seeded white sensor noise (n_samples, N_Y) at the levels of ``tuning`` [SI].
-
-    Only the channels of the sensor groups get noise (the others are zero); draw it once
-    and pass it to the engine (``meas_noise``) or add it to recorded truth.
-    """
-    rng = np.random.default_rng(seed)
-    std = np.zeros(sig.N_Y)
-    std[sig.Y_BODY_ACC] = tuning.acc_noise_mps2
-    std[sig.Y_CORNER_ACC : sig.Y_CORNER_ACC + 4] = tuning.acc_noise_mps2
-    std[sig.Y_PITCH_ACC] = std[sig.Y_ROLL_ACC] = tuning.angular_acc_noise_radps2
-    std[sig.Y_PITCH_RATE] = std[sig.Y_ROLL_RATE] = tuning.gyro_noise_radps
-    std[sig.Y_DEFL : sig.Y_DEFL + 4] = tuning.defl_noise_m
-    return rng.standard_normal((n_samples, sig.N_Y)) * std
-
-
 def measurements_from_states(
     x: np.ndarray, acc: np.ndarray, corner_x_m: np.ndarray, corner_y_m: np.ndarray
 ) -> np.ndarray:
@@ -156,8 +136,3 @@ def measurements_from_states(
             x[:, 0] + corner_x_m[i] * x[:, 1] + corner_y_m[i] * x[:, 2] - x[:, 3 + i]
         )
     return y
-
-
-def truth_from_states(x: np.ndarray, q_m: np.ndarray, model: ObserverModel) -> np.ndarray:
-    """True observer outputs (N, 19) of simulated plant states (N, 14) and road (N, 4)."""
-    return np.asarray(np.hstack([x, q_m]) @ model.h.T)

@@ -1,17 +1,17 @@
 """Controllers by name: ``get_controller(name, actuator=..., plant=...)``.
 
 Names: ``passive``, ``skyhook``, ``lqr`` (the linear peers with the gains shipped in
-:mod:`fieldkit.control.linear_tune`, tuned per actuator),
+:mod:`fieldkit.sim.tuning.linear`, tuned per actuator),
 ``ts-fixed``, ``vu-ts``, ``bp-ts``, ``afsa-bp-ts`` (the fuzzy defaults shipped in
 ``fieldkit/data/controllers/<name>_<actuator>.json``, produced by
 ``python -m fieldkit.control.training --build-defaults --actuator <actuator>``; the linear
 gains are in ``linear_gains.json`` beside them, produced by
-``python -m fieldkit.control.linear_tune``), or a path ending in ``.json``
+``python -m fieldkit.sim.tuning.linear``), or a path ending in ``.json``
 (a trained controller file, :mod:`fieldkit.control.model_io`). Each shipped fuzzy default
 is tuned for one actuator model, so the actuator is part of the look-up.
 
 ``afsa-bp-ts-2in`` is the paper's two-input AFSA-BP&T-S: its own file where the shipped
-default is the full-state structure (:mod:`fieldkit.control.training.defaults`), otherwise
+default is the full-state structure (:mod:`fieldkit.sim.tuning.defaults`), otherwise
 the default itself under that name.
 """
 
@@ -22,7 +22,7 @@ from typing import Any
 
 from fieldkit.control import model_io
 from fieldkit.control.base import Controller, Passive
-from fieldkit.errors import ControllerError, unknown_name
+from fieldkit.core.errors import ControllerError, unknown_name
 
 FUZZY_DEFAULTS: tuple[str, ...] = ("ts-fixed", "vu-ts", "bp-ts", "afsa-bp-ts")
 """Names of the shipped fuzzy controllers."""
@@ -37,7 +37,7 @@ ACTUATORS: tuple[str, ...] = ("ideal", "valve")
 
 def default_path(name: str, actuator: str) -> Path:
     """Path of a shipped fuzzy default inside the package."""
-    from fieldkit._data import data_path
+    from fieldkit.core.data import data_path
 
     return data_path("controllers", f"{name}_{actuator}.json")
 
@@ -91,7 +91,7 @@ def shipped_path(name: str, actuator: str) -> Path:
         if default.exists() and model_io.load(default).state_gain is None:
             return default
     if not path.exists():
-        from fieldkit._data import PACKAGE_DIR
+        from fieldkit.core.data import PACKAGE_DIR
 
         raise ControllerError(
             f"shipped controller {name!r} for actuator {actuator!r} is missing: no file "
@@ -103,7 +103,7 @@ def shipped_path(name: str, actuator: str) -> Path:
 
 
 def _linear(name: str, actuator: str, plant: Any) -> Controller:
-    from fieldkit.control.linear_tune import tuned_lqr, tuned_skyhook
+    from fieldkit.control.gains import tuned_lqr, tuned_skyhook
     from fieldkit.plant.params import get_preset
 
     plant = plant if plant is not None else get_preset("paper")

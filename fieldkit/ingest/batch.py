@@ -11,7 +11,7 @@ Entries that are not regular files (a FIFO, a device, a socket, a dangling symli
 ``*.mcap`` symlink to ``/dev/zero`` would be read for ever) are never opened: they are left
 out with one line each that names them. Before any work, the store's temporary files left
 by killed writers are removed (only those no live writer can own, see
-:func:`fieldkit.store.atomic.remove_stale_temps`).
+:func:`fieldkit.core.atomic.remove_stale_temps`).
 """
 
 from __future__ import annotations
@@ -31,12 +31,12 @@ from typing import Any
 
 import pandas as pd
 
-from fieldkit._files import file_kind
-from fieldkit.errors import FieldkitError, IngestError
+from fieldkit.core.atomic import TEMP_MARK
+from fieldkit.core.errors import FieldkitError, IngestError
+from fieldkit.core.files import file_kind
+from fieldkit.core.run import QualityFlag
 from fieldkit.ingest.pipeline import IngestOptions, IngestReport, ingest_path, source_digest
 from fieldkit.recording.channelmap import ChannelMap
-from fieldkit.run import QualityFlag
-from fieldkit.store.atomic import TEMP_MARK
 from fieldkit.store.runstore import RunStore
 
 logger = logging.getLogger("fieldkit.ingest")
@@ -222,7 +222,7 @@ def _ingest_in_worker(
 
 
 def _progress(total: int, enabled: bool | None) -> Any:
-    from fieldkit.progress import progress_bar
+    from fieldkit.core.progress import progress_bar
 
     return progress_bar(total, "ingest", unit="run", enabled=enabled)
 

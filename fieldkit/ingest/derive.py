@@ -1,6 +1,6 @@
 """The paper's signals derived from calibrated channels.
 
-Frames and signs follow :mod:`fieldkit.plant.signals` and ROS (REP 103): the IMU's body
+Frames and signs follow :mod:`fieldkit.core.signals` and ROS (REP 103): the IMU's body
 frame is x forward, y left, z up; the world frame is z up. A rotation about body y by a
 positive angle dips the nose (positive pitch, "the rear lifts"); a rotation about body x
 by a positive angle lifts the left side (positive roll) - both as Eq. (5) defines them.
@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import integrate, signal
 
-from fieldkit.errors import IngestError
+from fieldkit.core.errors import IngestError
 
 G_MPS2 = 9.80665
 """Standard gravity [m/s^2] (the IMU's specific force at rest is +G_MPS2 along world z)."""
@@ -81,7 +81,7 @@ def pitch_roll(q_xyzw: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float
     """Pitch (about body y) and roll (about body x) of the body [rad], ZYX Euler angles.
 
     Returns ``(pitch, roll)``; positive pitch dips the nose, positive roll lifts the left
-    side (the signs of :mod:`fieldkit.plant.signals`).
+    side (the signs of :mod:`fieldkit.core.signals`).
     """
     q = np.asarray(q_xyzw, dtype=np.float64)
     q = q / np.linalg.norm(q, axis=1, keepdims=True)

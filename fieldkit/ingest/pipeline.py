@@ -1,4 +1,4 @@
-"""One recording in, one calibrated :class:`~fieldkit.run.Run` out, into the store.
+"""One recording in, one calibrated :class:`~fieldkit.core.run.Run` out, into the store.
 
 :func:`recording_to_run` is the pure part (a :class:`~fieldkit.recording.model.Recording`
 to a run with quality flags); :func:`ingest_path` adds the file handling: hash the source
@@ -50,8 +50,11 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from fieldkit._files import file_kind
-from fieldkit.errors import FieldkitError, IngestError
+from fieldkit.core.atomic import sha256_file
+from fieldkit.core.errors import FieldkitError, IngestError
+from fieldkit.core.files import file_kind
+from fieldkit.core.run import STANDARD_CHANNELS, QualityFlag, Run, RunMeta
+from fieldkit.core.signals import CORNERS
 from fieldkit.ingest import derive
 from fieldkit.ingest.quality import (
     QualityThresholds,
@@ -75,13 +78,10 @@ from fieldkit.ingest.timebase import (
     log_offset_ns,
     resample_to_grid,
 )
-from fieldkit.plant.signals import CORNERS
 from fieldkit.recording.channelmap import ChannelMap
 from fieldkit.recording.model import AnalogStream, MessageStream, Recording
 from fieldkit.recording.reader import open_recording
-from fieldkit.run import STANDARD_CHANNELS, QualityFlag, Run, RunMeta
 from fieldkit.sensors.analog import G_MPS2
-from fieldkit.store.atomic import sha256_file
 from fieldkit.store.runstore import RunStore, validate_run_name
 
 ANALYSIS_RATE_HZ = 200.0
@@ -102,7 +102,7 @@ EXTRA_UNITS: Mapping[str, str] = {
     "beta": "1",
     "controller_mode": "1",
 }
-"""Units of the columns ingest writes besides :data:`fieldkit.run.STANDARD_CHANNELS`."""
+"""Units of the columns ingest writes besides :data:`fieldkit.core.run.STANDARD_CHANNELS`."""
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,8 @@
 """Quality flags of an ingested run.
 
-Each check returns :class:`~fieldkit.run.QualityFlag` objects. Severity says what a flag
+Each check returns :class:`~fieldkit.core.run.QualityFlag` objects. Severity says what a flag
 means for analysis: ``"info"`` (noted, harmless), ``"warning"`` (usable with care) and
-``"error"`` (the run is not usable for comparisons; :attr:`fieldkit.run.Run.usable` is
+``"error"`` (the run is not usable for comparisons; :attr:`fieldkit.core.run.Run.usable` is
 False). The thresholds live in :class:`QualityThresholds`; each default is stated with
 its reason there.
 """
@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from fieldkit.core.run import QualityFlag
 from fieldkit.ingest.timebase import StreamTiming
 from fieldkit.recording.model import ReadProblem, Truncation
-from fieldkit.run import QualityFlag
 from fieldkit.sensors.calibration import ChannelCalibration
 
 

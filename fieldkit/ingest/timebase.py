@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
-from fieldkit.errors import IngestError
+from fieldkit.core.errors import IngestError
 
 STOPBAND_ATTENUATION_DB = 60.0
 """Attenuation of the anti-aliasing filter at and above the new Nyquist frequency [dB]."""

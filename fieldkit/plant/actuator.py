@@ -104,7 +104,7 @@ import math
 import numpy as np
 from numba import njit
 
-from fieldkit.errors import unknown_name
+from fieldkit.core.errors import unknown_name
 from fieldkit.plant.params import ActuatorParams, HpsParams
 from fieldkit.plant.strut import (
     SP_C2_COMP,

@@ -1,7 +1,7 @@
 """The 7-DOF sprayer linearised about static equilibrium (Eqs. 1-5), for controller design.
 
 State order (14), SI units, deviations from static equilibrium (z positive up, sign
-conventions of :mod:`fieldkit.plant.signals`)::
+conventions of :mod:`fieldkit.core.signals`)::
 
     x = [z_b, phi, theta, zu_fl, zu_fr, zu_rl, zu_rr,        positions [m, rad, rad, m...]
          z_b', phi', theta', zu_fl', zu_fr', zu_rl', zu_rr']  their rates
@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 from scipy.signal import cont2discrete
 
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
 from fieldkit.plant.params import PlantParams
 
 STATE_NAMES: tuple[str, ...] = (

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from fieldkit.errors import ParameterError, unknown_name
+from fieldkit.core.errors import ParameterError, unknown_name
 
 G_MPS2 = 9.81
 """Gravitational acceleration [m/s^2] (the paper's value is not printed; 9.81 is the
@@ -78,7 +78,7 @@ class HpsParams:
     5e-5 m^2 (an 8 mm port) is read. Its term is < 1 % of the damping."""
     orifice_area_m2: float = 20.07e-6
     """Am1 + Am2, the flow area of the proportional and throttle valves in series with the
-    rod chamber [m^2]. Unpublished; calibrated (see ``fieldkit.plant.calibrate``)."""
+    rod chamber [m^2]. Unpublished; calibrated (see ``fieldkit.studies.calibrate_plant``)."""
     reynolds_number: float = 2000.0
     """Re, fixed at 2000 by the paper [-]."""
     zeta: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
@@ -91,7 +91,7 @@ class HpsParams:
     statistically equivalent linear damper for ``fieldkit.plant.linear`` (Gaussian velocity:
     ``c_eq = c2 * E|v|^3 / E v^2 = 2*sqrt(2/pi) * c2 * sigma``). 0.127 m/s is the RMS strut
     velocity of the passive ``paper`` plant on class D at 20 km/h (paper convention),
-    measured with :func:`fieldkit.plant.engine.simulate`."""
+    measured with :func:`fieldkit.sim.engine.simulate`."""
     travel_m: float = 0.150
     """Cylinder travel either side of the ride height [m]: the 300 mm stroke with the ride
     height at mid-stroke that the actuator assumes (``ActuatorParams.
@@ -460,7 +460,7 @@ class PlantParams:
 # class-D 20 km/h runs, road convention "paper", independent left/right tracks, the
 # roughness faded in over the first 2 s, 50 s, seeds 0-7) and Table 3 (the obstacle's ptp
 # over the first 10 s). Reproduce with ``fieldkit calibrate``
-# (``fieldkit.plant.calibrate.calibrate_paper_preset``), which printed
+# (``fieldkit.studies.calibrate_plant.calibrate_paper_preset``), which printed
 #     Jp = 15299 kg m^2, Jr = 28895 kg m^2, orifice area = 20.07 mm^2,
 #     RMS 1.490 / 1.518 / 0.392 (Table 4: 1.471 / 1.535 / 0.430; +1.3 / -1.1 / -8.7 %)
 #     ptp 7.575 / 4.551 / 2.220 (Table 3: 7.737 / 4.322 / 2.052; -2.1 / +5.3 / +8.2 %)

@@ -20,7 +20,7 @@ import bz2
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from fieldkit.errors import RecordingError
+from fieldkit.core.errors import RecordingError
 
 FLOOR_BYTES = 256 << 20
 """Smallest default limit on a file's total decompressed size [bytes] (256 MiB)."""

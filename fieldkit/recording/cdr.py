@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from rosbags.interfaces import Nodetype
 from rosbags.typesys.store import Typestore
 
-from fieldkit.errors import RecordingError
+from fieldkit.core.errors import RecordingError
 
 _SIZES: dict[str, tuple[int, str]] = {
     "bool": (1, "u1"),

@@ -44,10 +44,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fieldkit import _schema
-from fieldkit._files import read_bounded_bytes
-from fieldkit._schema import Error, load_toml
-from fieldkit.errors import FieldkitError, RecordingError
+from fieldkit.core import schema as _schema
+from fieldkit.core.errors import FieldkitError, RecordingError
+from fieldkit.core.files import read_bounded_bytes
+from fieldkit.core.schema import Error, load_toml
 from fieldkit.recording import schemas
 from fieldkit.recording.csv import numbers, read_table
 from fieldkit.recording.messages import FIELD_MAP

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 from rosbags.typesys.store import Typestore
 
-from fieldkit.errors import RecordingError
+from fieldkit.core.errors import RecordingError
 from fieldkit.recording import messages, schemas
 from fieldkit.recording.cdr import Batch, decode_many, decode_rows, decode_uniform
 from fieldkit.recording.model import AnalogStream, MessageStream, ReadProblem, Stream

@@ -25,10 +25,10 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from fieldkit import _schema
-from fieldkit._files import read_bounded_text
-from fieldkit._schema import Error
-from fieldkit.errors import CalibrationError, RecordingError
+from fieldkit.core import schema as _schema
+from fieldkit.core.errors import CalibrationError, RecordingError
+from fieldkit.core.files import read_bounded_text
+from fieldkit.core.schema import Error
 from fieldkit.recording import codec
 from fieldkit.recording.messages import FIELD_MAP
 from fieldkit.recording.model import (

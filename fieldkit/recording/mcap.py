@@ -44,7 +44,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 from fieldkit._version import __version__
-from fieldkit.errors import CalibrationError, RecordingError
+from fieldkit.core.errors import CalibrationError, RecordingError
 from fieldkit.recording import budget, codec, schemas
 from fieldkit.recording._kernels import MESSAGE_PREFIX, OP_MESSAGE, scan_records
 from fieldkit.recording.mcap_writer import write_mcap_file

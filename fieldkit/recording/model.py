@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from fieldkit.errors import RecordingError
+from fieldkit.core.errors import RecordingError
 from fieldkit.sensors.calibration import Calibration
 
 MetaValue = str | int | float | bool
@@ -44,7 +44,7 @@ METADATA_FIELDS: Mapping[str, type] = {
     "fieldkit_version": str,
 }
 """The ``run`` metadata keys fieldkit knows, with their types. Names follow
-:class:`fieldkit.run.RunMeta`; units are in the names. Other keys are kept as strings."""
+:class:`fieldkit.core.run.RunMeta`; units are in the names. Other keys are kept as strings."""
 
 RUN_METADATA_NAME = "run"
 """Name of the MCAP metadata record (and key prefix elsewhere) holding the run metadata."""

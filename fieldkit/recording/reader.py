@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fieldkit.errors import RecordingError
+from fieldkit.core.errors import RecordingError
 from fieldkit.recording.channelmap import ChannelMap
 from fieldkit.recording.csv import read_csv
 from fieldkit.recording.mcap import MAGIC as MCAP_MAGIC

@@ -23,7 +23,7 @@ from rosbags.rosbag1.reader import Header, RecordType
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
-from fieldkit.errors import CalibrationError, RecordingError
+from fieldkit.core.errors import CalibrationError, RecordingError
 from fieldkit.recording import budget, codec, schemas
 from fieldkit.recording.model import (
     RUN_METADATA_NAME,

@@ -1,7 +1,7 @@
 """ROS 2 bags (a directory with ``metadata.yaml``; sqlite3 or mcap storage), via rosbags.
 
 The run metadata and the calibration travel in the bag's ``custom_data`` (rosbag2
-metadata version 6+): ``fieldkit.run`` holds the ``run`` record as JSON, and
+metadata version 6+): ``fieldkit.core.run`` holds the ``run`` record as JSON, and
 ``fieldkit.calibration`` the calibration JSON. Messages are ROS 2 CDR; fieldkit's own types
 (``fieldkit_msgs/msg/*``) are registered in the bag's type descriptions, so
 ``ros2 bag info`` and rosbags read the bag as it is.
@@ -24,7 +24,7 @@ from rosbags.rosbag2.enums import StoragePlugin
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
-from fieldkit.errors import CalibrationError, RecordingError
+from fieldkit.core.errors import CalibrationError, RecordingError
 from fieldkit.recording import budget, codec, schemas
 from fieldkit.recording.mcap import check_chunks
 from fieldkit.recording.model import (
@@ -148,7 +148,7 @@ def _custom_text(custom: dict[object, object], key: str, source: str) -> str | N
 
 
 def _run_record(text: str | None, source: str) -> object:
-    """The run record of the ``fieldkit.run`` JSON (validated by decode_metadata)."""
+    """The run record of the ``fieldkit.core.run`` JSON (validated by decode_metadata)."""
     if text is None:
         return {}
     try:

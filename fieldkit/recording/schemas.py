@@ -15,7 +15,7 @@ from functools import cache
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from fieldkit.errors import RecordingError
+from fieldkit.core.errors import RecordingError
 
 ANALOG_BLOCK = "fieldkit_msgs/msg/AnalogBlock"
 """Batched raw DAQ volts: one message carries ``n_samples x n_channels`` samples."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from fieldkit.errors import unknown_name
+from fieldkit.core.errors import unknown_name
 from fieldkit.recording.csv import write_csv
 from fieldkit.recording.mcap import write_mcap
 from fieldkit.recording.model import Recording

@@ -28,7 +28,6 @@ from fieldkit.analysis.selection import (
     SelectionCriteria,
     SelectionResult,
     SelectionWeights,
-    runs_from_store,
     select_best_runs,
 )
 from fieldkit.analysis.spectra import Spectrum, WelchSettings, welch_psd
@@ -38,16 +37,17 @@ from fieldkit.analysis.tables import (
     field_vs_simulation_notes,
     paper_table,
 )
-from fieldkit.errors import ReportError
+from fieldkit.core.atomic import atomic_write_bytes
+from fieldkit.core.errors import ReportError
+from fieldkit.core.run import Run
 from fieldkit.report.figures import attenuation_bars, field_comparison, psd_comparison
 from fieldkit.report.html import FigureBlock, Section, TableBlock, provenance_section, render_html
 from fieldkit.report.pdf import write_pdf
 from fieldkit.report.provenance import Provenance, collect_provenance
-from fieldkit.run import Run
-from fieldkit.store.atomic import atomic_write_bytes
+from fieldkit.store.runstore import runs_from_store
 
 if TYPE_CHECKING:
-    from fieldkit.cluster.executor import Executor
+    from fieldkit.core.executor import Executor
     from fieldkit.store import RunStore
 
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
@@ -452,8 +452,8 @@ def checks_section(
     store: RunStore | None = None,
 ) -> Section:
     """The observer, open-loop replay and closed-loop replay of every run
-    (:mod:`fieldkit.analysis.run_checks`) as a report section."""
-    from fieldkit.analysis.run_checks import run_checks
+    (:mod:`fieldkit.checks.run_checks`) as a report section."""
+    from fieldkit.checks.run_checks import run_checks
 
     actuators = {str(r.meta.extra.get("actuator", "valve")) for r in runs}
     actuator = actuators.pop() if len(actuators) == 1 else "valve"
@@ -556,7 +556,7 @@ def report_from_runs(
     progress
         Show the stage in a progress bar on stderr; None: when stderr is a terminal.
     """
-    from fieldkit.progress import stage_progress
+    from fieldkit.core.progress import stage_progress
     from fieldkit.store import RunStore
 
     stages = ["runs", "selection", "field analysis", "figures"]

@@ -25,12 +25,12 @@ from numpy.typing import ArrayLike
 
 from fieldkit.analysis.spectra import Spectrum
 from fieldkit.control.tracking import tracking_index
-from fieldkit.errors import ReportError
+from fieldkit.core.errors import ReportError
+from fieldkit.core.units import axis_label
 from fieldkit.report.style import (
     DOUBLE_COLUMN_IN,
     PALETTE,
     SINGLE_COLUMN_IN,
-    axis_label,
     controller_style,
     figure_style,
 )

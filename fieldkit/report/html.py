@@ -26,7 +26,7 @@ import pandas as pd
 from markupsafe import Markup
 
 from fieldkit.analysis.tables import ComparisonTable
-from fieldkit.errors import ReportError
+from fieldkit.core.errors import ReportError
 from fieldkit.report.provenance import Provenance
 from fieldkit.report.style import figure_style
 

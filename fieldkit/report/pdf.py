@@ -18,9 +18,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from fieldkit.errors import ReportError
+from fieldkit.core.atomic import atomic_write_bytes
+from fieldkit.core.errors import ReportError
 from fieldkit.report.html import Section
-from fieldkit.store.atomic import atomic_write_bytes
 
 ENGINES = ("weasyprint", "matplotlib")
 """PDF engines, in order of preference."""
@@ -117,7 +117,7 @@ def write_pdf(
     """
     chosen = engine or ("weasyprint" if weasyprint_available() else "matplotlib")
     if chosen not in ENGINES:
-        from fieldkit.errors import unknown_name
+        from fieldkit.core.errors import unknown_name
 
         raise unknown_name("PDF engine", chosen, list(ENGINES))
     try:

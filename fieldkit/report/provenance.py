@@ -21,9 +21,9 @@ from typing import Any
 import pandas as pd
 
 from fieldkit._version import __version__
-from fieldkit.errors import ReportError
-from fieldkit.run import Run
-from fieldkit.store.atomic import sha256_file
+from fieldkit.core.atomic import sha256_file
+from fieldkit.core.errors import ReportError
+from fieldkit.core.run import Run
 
 _LIBRARIES = ("numpy", "scipy", "pandas", "matplotlib", "numba", "jinja2", "weasyprint")
 

@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import re
 import zlib
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -22,7 +21,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import matplotlib as mpl
 
-from fieldkit.errors import ReportError, unknown_name
+from fieldkit.core.errors import ReportError, unknown_name
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -115,19 +114,6 @@ def controller_style(name: str) -> ControllerStyle:
         name,
         "",
     )
-
-
-_SUPERSCRIPT = str.maketrans("0123456789.-", "⁰¹²³⁴⁵⁶⁷⁸⁹·⁻")
-
-
-def pretty_unit(unit: str) -> str:
-    """``"m/s^2"`` -> ``"m/s²"``, ``"(m/s^2)^2/Hz"`` -> ``"(m/s²)²/Hz"``."""
-    return re.sub(r"\^(-?[0-9.]+)", lambda m: m.group(1).translate(_SUPERSCRIPT), unit)
-
-
-def axis_label(quantity: str, unit: str) -> str:
-    """Axis label ``"Quantity [unit]"``; a dimensionless quantity gives ``"Quantity [-]"``."""
-    return f"{quantity} [{pretty_unit(unit) if unit else '-'}]"
 
 
 @contextmanager

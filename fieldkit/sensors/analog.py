@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
 from fieldkit.sensors.calibration import ChannelCalibration
 
 G_MPS2 = 9.80665

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from fieldkit.errors import CalibrationError
+from fieldkit.core.errors import CalibrationError
 
 ATTACHMENT_NAME = "calibration.json"
 """File name of the calibration attachment in an MCAP recording."""

@@ -2,7 +2,7 @@
 
 Frames follow ROS REP-103: the body frame is x forward, y left, z up (FLU); the world
 frame is east-north-up (ENU). In these frames fieldkit's pitch (positive dips the nose,
-:mod:`fieldkit.plant.signals`) is a positive rotation about body y and its roll (positive
+:mod:`fieldkit.core.signals`) is a positive rotation about body y and its roll (positive
 lifts the left side) a positive rotation about body x, so the gyro's y and x axes read
 pitch and roll rate directly.
 
@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
 from fieldkit.sensors.analog import G_MPS2
 
 DEG = np.pi / 180.0

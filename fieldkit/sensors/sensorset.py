@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from fieldkit.errors import ParameterError, unknown_name
-from fieldkit.plant.signals import CORNERS
+from fieldkit.core.errors import ParameterError, unknown_name
+from fieldkit.core.signals import CORNERS
 from fieldkit.sensors.analog import G_MPS2, AnalogSensor, DaqSpec
 from fieldkit.sensors.calibration import Calibration
 from fieldkit.sensors.imu import N100_MINI, ImuReadings, ImuSpec, quat_from_rpy, simulate_imu
@@ -97,7 +97,7 @@ VALVE_DAC = DaqSpec(adc_bits=12, range_lo_v=0.0, range_hi_v=24.0, sample_rate_hz
 class SensorTruth:
     """True signals of a simulated run, uniformly sampled at ``fs_hz``.
 
-    Signs follow :mod:`fieldkit.plant.signals`; corners FL, FR, RL, RR.
+    Signs follow :mod:`fieldkit.core.signals`; corners FL, FR, RL, RR.
     """
 
     fs_hz: float

@@ -4,14 +4,15 @@ See :mod:`fieldkit.store.runstore` for the layout and the consistency rules and
 :mod:`fieldkit.store.catalog` for the catalog tables.
 """
 
-from fieldkit.store.atomic import atomic_path, atomic_write_bytes, sha256_file
 from fieldkit.store.catalog import Catalog, CatalogRow, Failure, Problem
 from fieldkit.store.runstore import (
     RunStore,
     StoreCheck,
     run_from_arrow,
     run_to_arrow,
+    runs_from_store,
     validate_run_name,
+    worker_store,
 )
 
 __all__ = [
@@ -21,10 +22,9 @@ __all__ = [
     "Problem",
     "RunStore",
     "StoreCheck",
-    "atomic_path",
-    "atomic_write_bytes",
     "run_from_arrow",
     "run_to_arrow",
-    "sha256_file",
+    "runs_from_store",
     "validate_run_name",
+    "worker_store",
 ]

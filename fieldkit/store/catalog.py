@@ -40,7 +40,7 @@ from typing import Any
 
 import pandas as pd
 
-from fieldkit.errors import StoreError
+from fieldkit.core.errors import StoreError
 
 BUSY_TIMEOUT_S = 60.0
 """How long a writer waits for another process's write transaction [s]."""

@@ -48,9 +48,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from fieldkit._version import __version__
-from fieldkit.errors import StoreError
-from fieldkit.run import QualityFlag, Run, RunMeta
-from fieldkit.store.atomic import TEMP_MARK, publish, remove_stale_temps, write_temp
+from fieldkit.core.atomic import TEMP_MARK, publish, remove_stale_temps, write_temp
+from fieldkit.core.errors import StoreError
+from fieldkit.core.run import QualityFlag, Run, RunMeta
 from fieldkit.store.catalog import Catalog, CatalogRow, Failure, Problem
 
 PART_NAME = "part-0.parquet"
@@ -470,7 +470,7 @@ class RunStore:
     # --- maintenance -----------------------------------------------------------------
     def remove_stale_temps(self) -> list[Path]:
         """Delete the temporary files killed writers left; safe while others write
-        (:func:`fieldkit.store.atomic.remove_stale_temps`)."""
+        (:func:`fieldkit.core.atomic.remove_stale_temps`)."""
         return remove_stale_temps(self.runs_dir)
 
     def verify(self) -> StoreCheck:
@@ -501,3 +501,20 @@ class RunStore:
             elif sha != found.source_sha256:
                 check.mismatched.append(found.run_id)
         return check
+
+
+_STORES: dict[str, RunStore] = {}
+
+
+def worker_store(root: str | Path) -> RunStore:
+    """The :class:`RunStore` at ``root``, opened once per worker process."""
+    key = str(root)
+    store = _STORES.get(key)
+    if store is None:
+        store = _STORES[key] = RunStore(key)
+    return store
+
+
+def runs_from_store(store: RunStore, campaign: str | None = None) -> list[Run]:
+    """Every stored run of ``campaign`` (usable or not: selection reports the unusable)."""
+    return [store.get(m.run_id) for m in store.runs(campaign=campaign)]

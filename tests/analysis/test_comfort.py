@@ -19,7 +19,7 @@ from fieldkit.analysis.comfort import (
     weight_fft,
     weighting,
 )
-from fieldkit.errors import AnalysisError, ParameterError
+from fieldkit.core.errors import AnalysisError, ParameterError
 
 # ISO 2631-1:1997 Table 3 (the same values as ISO 8041's), weighting factors x 1000 at the
 # nominal one-third-octave band centres [Hz]. The standard prints three significant figures,

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from scipy import stats
-from test_selection import synthetic_runs
+from tests.analysis.test_selection import synthetic_runs
 
 from fieldkit.analysis.field import FieldResults, FieldSettings, analyse_field, improvement_table
 from fieldkit.analysis.selection import select_best_runs
@@ -25,8 +25,8 @@ from fieldkit.analysis.tables import (
     table3_comparison,
     table4_comparison,
 )
-from fieldkit.errors import AnalysisError, FieldkitError
-from fieldkit.run import Run
+from fieldkit.core.errors import AnalysisError, FieldkitError
+from fieldkit.core.run import Run
 
 CH = ("body_acc", "pitch_acc", "roll_acc")
 

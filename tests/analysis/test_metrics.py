@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fieldkit.analysis.metrics import improvement_rate, ptp, relative_change, rms, select_window
-from fieldkit.errors import AnalysisError
+from fieldkit.core.errors import AnalysisError
 
 
 def test_rms_of_sine_closed_form() -> None:

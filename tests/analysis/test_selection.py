@@ -26,8 +26,8 @@ from fieldkit.analysis.selection import (
     _sliding_pearson,
     select_best_runs,
 )
-from fieldkit.errors import AnalysisError, ParameterError
-from fieldkit.run import QualityFlag, Run, RunMeta
+from fieldkit.core.errors import AnalysisError, ParameterError
+from fieldkit.core.run import QualityFlag, Run, RunMeta
 
 FS_HZ = 200.0
 DURATION_S = 50.0

@@ -8,7 +8,7 @@ import pytest
 from scipy import signal
 
 from fieldkit.analysis.spectra import WelchSettings, band_power, main_frequency, welch_psd
-from fieldkit.errors import AnalysisError, ParameterError
+from fieldkit.core.errors import AnalysisError, ParameterError
 
 mpl.use("Agg")
 

@@ -20,7 +20,7 @@ from fieldkit.analysis.statistics import (
     summarize,
     welch_t_test,
 )
-from fieldkit.errors import AnalysisError, ParameterError
+from fieldkit.core.errors import AnalysisError, ParameterError
 
 
 def test_bootstrap_ci_coverage_on_normal_samples() -> None:

@@ -18,7 +18,7 @@ from fieldkit.campaign.plan import (
     plan_to_toml,
     write_plan,
 )
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
 
 
 def test_default_plan_is_the_papers_field_trial() -> None:
@@ -203,7 +203,7 @@ def test_plan_must_be_a_small_regular_file(tmp_path: Path) -> None:
 def test_cli_campaign_simulate_refuses_a_bad_plan(
     tmp_path: Path, text: str | None, message: str
 ) -> None:
-    from hostile import fieldkit_capped
+    from tests.hostile import fieldkit_capped
 
     plan = tmp_path / "campaign.toml"
     if text is None:

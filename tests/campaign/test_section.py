@@ -18,7 +18,7 @@ from fieldkit.campaign.thermal import (
     trial_order,
 )
 from fieldkit.plant.params import get_preset
-from fieldkit.plant.road_iso import spatial_psd
+from fieldkit.plant.road.iso import spatial_psd
 
 WB = 4.6
 

@@ -8,12 +8,12 @@ import sys
 from pathlib import Path
 
 import pytest
-from hostile import fieldkit_capped, run_capped
+from tests.hostile import fieldkit_capped, run_capped
 
 from fieldkit.campaign import default_plan
 from fieldkit.campaign.plan import write_plan
 from fieldkit.control.registry import shipped_path
-from fieldkit.errors import ControllerError
+from fieldkit.core.errors import ControllerError
 
 CONSOLE_SCRIPT = Path(sys.executable).with_name("fieldkit")
 
@@ -90,7 +90,7 @@ def test_a_failed_campaign_keeps_the_previous_one(tmp_path: Path) -> None:
 
 
 def test_missing_shipped_controller_names_the_package() -> None:
-    from fieldkit._data import PACKAGE_DIR
+    from fieldkit.core.data import PACKAGE_DIR
 
     with pytest.raises(ControllerError) as info:
         shipped_path("bp-ts", "no-such-actuator")

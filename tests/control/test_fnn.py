@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fieldkit.control import fnn
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
 
 RNG = np.random.default_rng(11)
 

@@ -18,7 +18,7 @@ from fieldkit.control.fuzzy import (
     ts_infer,
     ts_infer_reference,
 )
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
 
 RNG = np.random.default_rng(7)
 

@@ -12,6 +12,7 @@ import scipy.linalg
 
 from fieldkit.control import linear_kernel as lk
 from fieldkit.control import observer_kernel as ok
+from fieldkit.control.gains import force_limit, peer_tuning, shipped_gains, tuned_lqr, tuned_skyhook
 from fieldkit.control.kernels import KIND_LQR, KIND_SKYHOOK, control_step
 from fieldkit.control.linear import (
     Lqr,
@@ -21,21 +22,13 @@ from fieldkit.control.linear import (
     lqr_cost_matrices,
     lqr_gain,
 )
-from fieldkit.control.linear_tune import (
-    eq12_cost,
-    force_limit,
-    peer_tuning,
-    shipped_gains,
-    tune_skyhook,
-    tuned_lqr,
-    tuned_skyhook,
-)
 from fieldkit.control.observer import KalmanTuning, observer_pack
-from fieldkit.errors import ControllerError, ParameterError
-from fieldkit.plant import signals as sig
-from fieldkit.plant.engine import simulate
+from fieldkit.core import signals as sig
+from fieldkit.core.errors import ControllerError, ParameterError
 from fieldkit.plant.params import get_preset
-from fieldkit.plant.road import make_wheel_inputs
+from fieldkit.plant.road.profile import make_wheel_inputs
+from fieldkit.sim.engine import simulate
+from fieldkit.sim.tuning.linear import eq12_cost, tune_skyhook
 
 PLANT = get_preset("paper")
 
@@ -261,7 +254,7 @@ def test_errors() -> None:
 def test_shipped_peers_carry_the_observer_they_were_tuned_with() -> None:
     """The peers' observer is designed for the training roads' PSD ("paper"), the same
     observer as the fuzzy controllers', and the gains file records it."""
-    from fieldkit.control.training.tuning import observer_for
+    from fieldkit.sim.tuning.fuzzy import observer_for
 
     plant = get_preset("paper")
     for actuator in ("ideal", "valve"):

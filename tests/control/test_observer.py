@@ -9,16 +9,11 @@ from filterpy.kalman import KalmanFilter
 from test_observer_support import sevendof
 
 from fieldkit.control import observer_kernel as ok
-from fieldkit.control.observer import (
-    OUTPUT_NAMES,
-    KalmanObserver,
-    KalmanTuning,
-    ObserverResult,
-    build_model,
-)
+from fieldkit.control.observer import KalmanObserver, KalmanTuning, build_model
+from fieldkit.control.observer_result import OUTPUT_NAMES, ObserverResult
 from fieldkit.control.tracking import tracking_index
-from fieldkit.errors import AnalysisError, ControllerError, ParameterError
-from fieldkit.plant import signals as sig
+from fieldkit.core import signals as sig
+from fieldkit.core.errors import AnalysisError, ControllerError, ParameterError
 
 DT = 1e-3
 
@@ -308,7 +303,7 @@ def test_tracking_index_errors() -> None:
 
 @pytest.fixture(scope="module")
 def fig5():  # type: ignore[no-untyped-def]
-    from fieldkit.control.tracking import fig5_study
+    from fieldkit.studies.fig5 import fig5_study
 
     return fig5_study(3, duration_s=10.0, steady_state=True)
 
@@ -332,7 +327,7 @@ def test_fig5_study_on_the_nonlinear_plant(fig5) -> None:  # type: ignore[no-unt
 
 
 def test_fig5_study_is_deterministic(fig5) -> None:  # type: ignore[no-untyped-def]
-    from fieldkit.control.tracking import fig5_study
+    from fieldkit.studies.fig5 import fig5_study
 
     again = fig5_study(3, duration_s=10.0, steady_state=True)
     assert again.er_sprung_pct == fig5.er_sprung_pct

@@ -16,8 +16,8 @@ from fieldkit.control.fuzzy_controller import FuzzyController
 from fieldkit.control.fuzzy_kernel import force_split, fuzzy_step
 from fieldkit.control.observer_kernel import OBS_BODY_RATE, OBS_DEFL_RATE, OBS_X, observer_step
 from fieldkit.control.registry import NAMES, default_path, get_controller
-from fieldkit.errors import ControllerError, ParameterError
-from fieldkit.plant.signals import N_D, N_Y, Y_BODY_ACC, Y_PITCH_ACC, Y_ROLL_ACC
+from fieldkit.core.errors import ControllerError, ParameterError
+from fieldkit.core.signals import N_D, N_Y, Y_BODY_ACC, Y_PITCH_ACC, Y_ROLL_ACC
 
 SHIPPED = default_path("afsa-bp-ts", "ideal")
 

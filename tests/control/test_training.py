@@ -20,8 +20,8 @@ from fieldkit.control.training import (
     pso_minimise,
     train,
 )
-from fieldkit.control.training.tuning import TuningSetup
-from fieldkit.errors import ParameterError, TrainingError
+from fieldkit.core.errors import ParameterError, TrainingError
+from fieldkit.sim.tuning.fuzzy import TuningSetup
 
 
 def _sphere(x: np.ndarray) -> float:
@@ -162,11 +162,11 @@ def test_weight_box_follows_the_targets() -> None:
 def test_full_state_start_is_the_lqr_peer() -> None:
     """The full-state structure runs the LQR peer's law plus the fuzzy channels: with silent
     channels it is the peer to round-off, and the idle start of the tuning within 1e-4."""
-    from fieldkit.control.linear_tune import force_limit, tuned_lqr
-    from fieldkit.control.training import tuning
-    from fieldkit.plant.engine import simulate
+    from fieldkit.control.gains import force_limit, tuned_lqr
     from fieldkit.plant.params import get_preset
-    from fieldkit.plant.road import make_wheel_inputs
+    from fieldkit.plant.road.profile import make_wheel_inputs
+    from fieldkit.sim.engine import simulate
+    from fieldkit.sim.tuning import fuzzy as tuning
 
     plant = get_preset("paper")
     setup = TuningSetup(actuator="ideal", structure="full-state")

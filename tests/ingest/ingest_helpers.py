@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fieldkit.plant.signals import CORNERS
+from fieldkit.core.signals import CORNERS
 from fieldkit.recording import schemas
 from fieldkit.recording.model import AnalogStream, MessageStream, Recording
 from fieldkit.sensors import ANALOG_CHANNELS, G_MPS2, sensor_set

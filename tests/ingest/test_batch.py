@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from ingest_helpers import make_recording
+from tests.ingest.ingest_helpers import make_recording
 
 from fieldkit.ingest.batch import find_recordings, ingest_directory
 from fieldkit.recording.mcap import write_mcap

@@ -18,13 +18,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hostile import GIB, fieldkit_capped
-from ingest_helpers import make_recording
+from tests.hostile import GIB, fieldkit_capped
+from tests.ingest.ingest_helpers import make_recording
 
+from fieldkit.core.atomic import TEMP_MARK
 from fieldkit.recording.mcap import write_mcap
 from fieldkit.recording.model import Recording
 from fieldkit.store import RunStore
-from fieldkit.store.atomic import TEMP_MARK
 
 PEAK_BOUND_BYTES = int(1.5 * GIB)
 """Peak RSS of a child ingesting a few small recordings [bytes]: imports plus a few runs."""
@@ -304,8 +304,8 @@ def test_fifo_and_device_symlink_are_skipped_with_a_line(tmp_path: Path) -> None
 
 
 def test_hashing_never_opens_a_fifo(tmp_path: Path) -> None:
-    from fieldkit.errors import FieldkitError
-    from fieldkit.store.atomic import sha256_file
+    from fieldkit.core.atomic import sha256_file
+    from fieldkit.core.errors import FieldkitError
 
     fifo = tmp_path / "pipe.mcap"
     os.mkfifo(fifo)
@@ -325,7 +325,7 @@ def test_ingest_removes_stale_temporaries_but_not_a_live_writers(tmp_path: Path)
     # a writer that died on this host (its pid is gone)
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()
-    from fieldkit.store.atomic import temp_path_for
+    from fieldkit.core.atomic import temp_path_for
 
     stale = temp_path_for(part / "part-0.parquet", pid=dead.pid)
     stale.write_bytes(b"x" * 100_000)
@@ -339,7 +339,7 @@ def test_ingest_removes_stale_temporaries_but_not_a_live_writers(tmp_path: Path)
         f"""
         import sys, time
         from pathlib import Path
-        from fieldkit.store.atomic import write_temp
+        from fieldkit.core.atomic import write_temp
         def write(tmp):
             tmp.write_bytes(b"z" * 1000)
             print(tmp, flush=True)
@@ -371,7 +371,7 @@ def test_ingest_removes_stale_temporaries_but_not_a_live_writers(tmp_path: Path)
 
 
 def test_temporary_names_carry_writer_pid_and_host(tmp_path: Path) -> None:
-    from fieldkit.store.atomic import parse_temp_name, temp_path_for
+    from fieldkit.core.atomic import parse_temp_name, temp_path_for
 
     tmp = temp_path_for(tmp_path / "part-0.parquet")
     assert tmp.name.startswith(TEMP_MARK)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ingest_helpers import make_recording
+from tests.ingest.ingest_helpers import make_recording
 
 from fieldkit.ingest.batch import ingest_directory
 from fieldkit.recording.mcap import write_mcap

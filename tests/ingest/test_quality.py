@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ingest_helpers import make_recording
+from tests.ingest.ingest_helpers import make_recording
 
-from fieldkit.errors import IngestError
+from fieldkit.core.errors import IngestError
 from fieldkit.ingest.pipeline import recording_to_run
 from fieldkit.ingest.quality import (
     QualityThresholds,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from fieldkit.errors import IngestError
+from fieldkit.core.errors import IngestError
 from fieldkit.ingest.timebase import (
     CLOCK_TOLERANCE_S,
     PASSBAND_FRACTION,

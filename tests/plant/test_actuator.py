@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
 from fieldkit.plant.actuator import (
     actuator_kind,
     driver_command_np,

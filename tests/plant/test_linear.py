@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from fieldkit.errors import ParameterError
-from fieldkit.plant import engine
+from fieldkit.core.errors import ParameterError
 from fieldkit.plant.actuator import ACT_IDEAL, pack_actuator
 from fieldkit.plant.linear import STATE_NAMES, linearise
 from fieldkit.plant.params import get_preset
 from fieldkit.plant.strut import pack_strut
+from fieldkit.sim import engine
 
 
 @pytest.fixture(scope="module")

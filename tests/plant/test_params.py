@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fieldkit.errors import ParameterError
+from fieldkit.core.errors import ParameterError
 from fieldkit.plant.params import (
     G_MPS2,
     PRESETS,

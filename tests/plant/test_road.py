@@ -20,8 +20,9 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from fieldkit.errors import ParameterError, RoadError
-from fieldkit.plant.road import (
+from fieldkit.core.errors import ParameterError, RoadError
+from fieldkit.plant.road.iso import third_octave_means
+from fieldkit.plant.road.profile import (
     ISO8608_CLASSES,
     OBSTACLE_PRESETS,
     ROAD_NAMES,
@@ -36,7 +37,6 @@ from fieldkit.plant.road import (
     spatial_psd,
     table3_inputs,
 )
-from fieldkit.plant.road_iso import third_octave_means
 
 # ISO 8608 Table 1, typed in from the standard (PAPER-NOTES.md): class: (mean, lower,
 # upper) of Gd(n0) in 1e-6 m^3 at n0 = 0.1 1/m. The module computes these; this is the

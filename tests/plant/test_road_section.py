@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy import integrate, interpolate, signal
 
-from fieldkit.errors import RoadError
-from fieldkit.plant.road_iso import eq8_psd, iso8608_psd, third_octave_means
-from fieldkit.plant.road_section import Coherence, RoadSection, drive_section
+from fieldkit.core.errors import RoadError
+from fieldkit.plant.road.iso import eq8_psd, iso8608_psd, third_octave_means
+from fieldkit.plant.road.section import Coherence, RoadSection, drive_section
 
 
 def band_means(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from fieldkit.recording import Recording
-from fieldkit.recording.example import example_recording
+from tests.recording.example import example_recording
 
 
 @pytest.fixture(scope="session")

@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 from scipy.spatial.transform import Rotation
 
-from fieldkit.errors import RecordingError
+from fieldkit.core.errors import RecordingError
 from fieldkit.recording import (
     AnalogStream,
     ChannelMap,
@@ -313,7 +313,7 @@ def test_foreign_csv_with_a_corrupt_cell_names_line_and_column(tmp_path: Path) -
 @pytest.fixture(scope="module")
 def ingest_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A folder with one small good recording, for the CLI tests of bad channel maps."""
-    from fieldkit.recording.example import example_recording
+    from tests.recording.example import example_recording
 
     d = tmp_path_factory.mktemp("cm_ingest")
     (d / "recs").mkdir()
@@ -335,7 +335,7 @@ def ingest_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     ids=["misspelt-key", "imu-string", "rpy-string", "fifo"],
 )
 def test_cli_ingest_rejects_a_bad_channel_map(ingest_dir: Path, body: str, message: str) -> None:
-    from hostile import fieldkit_capped
+    from tests.hostile import fieldkit_capped
 
     cmap = ingest_dir / f"map-{abs(hash(body))}.toml"
     cmap.write_text(body, encoding="utf-8")

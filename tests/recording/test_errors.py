@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from mcap.writer import CompressionType, Writer
 
-from fieldkit.errors import RecordingError
+from fieldkit.core.errors import RecordingError
 from fieldkit.recording import MessageStream, Recording, open_recording, write_recording
-from fieldkit.recording.example import example_recording
 from fieldkit.recording.mcap import MAGIC, read_mcap
+from tests.recording.example import example_recording
 
 
 def _records(data: bytes) -> list[tuple[int, int, int]]:

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fieldkit.errors import FieldkitError
+from fieldkit.core.errors import FieldkitError
 from fieldkit.recording import Recording, open_recording, write_recording
-from fieldkit.recording.example import example_recording
 from fieldkit.recording.mcap import MAGIC
+from tests.recording.example import example_recording
 
 N_TRUNCATE, N_FLIP, N_DELETE, N_RANGE, N_NOCRC = 60, 80, 40, 30, 50  # 260 mutations
 

@@ -26,8 +26,8 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from fieldkit.recording import write_recording
-from fieldkit.recording.example import example_recording
 from fieldkit.recording.mcap import MAGIC
+from tests.recording.example import example_recording
 
 N_EXAMPLES = {"mcap": 80, "rosbag1": 50, "rosbag2": 40, "csv": 60}
 """Mutations per format: enough to reach every record kind, few enough for a loaded CI."""
@@ -305,7 +305,7 @@ def _cases(fmt: str, goods: Path, out: Path) -> list[tuple[str, str]]:
 CHILD = textwrap.dedent(
     """
     import json, sys, traceback
-    from fieldkit.errors import FieldkitError
+    from fieldkit.core.errors import FieldkitError
     from fieldkit.recording import Recording, open_recording
     paths = json.load(open(sys.argv[1]))
     first = int(sys.argv[3])
@@ -330,7 +330,7 @@ def run_in_child(cases: list[tuple[str, str]], work: Path) -> dict[int, str]:
     """Open every case in a capped child; returns index -> outcome (``ok``, ``error`` or
     what went wrong). A case that kills the child or takes longer than
     :data:`FILE_TIMEOUT_S` is recorded as such and the child restarts after it."""
-    from hostile import python_capped
+    from tests.hostile import python_capped
 
     paths = work / "paths.json"
     paths.write_text(json.dumps([p for p, _ in cases]), encoding="utf-8")

@@ -12,10 +12,10 @@ from typing import Any
 
 import pytest
 
-from fieldkit.errors import RecordingError
+from fieldkit.core.errors import RecordingError
 from fieldkit.recording import Recording, open_recording, write_recording
-from fieldkit.recording.example import example_recording
 from fieldkit.recording.model import decode_metadata
+from tests.recording.example import example_recording
 
 TIB = 1024**4
 
@@ -184,7 +184,7 @@ def test_metadata_schema_applies_to_every_format(tmp_path: Path) -> None:
 def test_cli_ingest_names_file_and_field(tmp_path: Path, good: tuple[str, dict[str, Any]]) -> None:
     """Through ``fieldkit ingest``: one line per bad file naming the field, no "fieldkit bug",
     and no Parquet left in the store for a run the catalog refused."""
-    from hostile import fieldkit_capped
+    from tests.hostile import fieldkit_capped
 
     csv_text, side = good
     recs = tmp_path / "recs"

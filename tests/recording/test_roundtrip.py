@@ -6,9 +6,9 @@ import shutil
 from pathlib import Path
 
 import pytest
-from recording_helpers import assert_same_streams
+from tests.recording.recording_helpers import assert_same_streams
 
-from fieldkit.errors import ParameterError, RecordingError
+from fieldkit.core.errors import ParameterError, RecordingError
 from fieldkit.recording import Recording, open_recording, sniff, write_recording
 
 CASES = [

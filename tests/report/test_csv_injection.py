@@ -12,10 +12,10 @@ import pandas as pd
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
-from test_selection import synthetic_runs
+from tests.analysis.test_selection import synthetic_runs
 
 from fieldkit.analysis.tables import FORMULA_PREFIXES, ComparisonTable, csv_safe
-from fieldkit.run import Run
+from fieldkit.core.run import Run
 from fieldkit.store import RunStore
 
 EVIL = '=HYPERLINK("http://evil.example/","click")'
@@ -84,7 +84,7 @@ def hostile_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_cli_report_tables_hold_no_formula(hostile_store: Path, tmp_path: Path) -> None:
-    from hostile import fieldkit_capped
+    from tests.hostile import fieldkit_capped
 
     out = tmp_path / "report"
     res = fieldkit_capped("report", hostile_store, "--out", out, timeout_s=300)

@@ -12,7 +12,8 @@ from matplotlib.figure import Figure
 
 from fieldkit.analysis.spectra import welch_psd
 from fieldkit.control.tracking import tracking_index
-from fieldkit.errors import ParameterError, ReportError
+from fieldkit.core.errors import ParameterError, ReportError
+from fieldkit.core.units import axis_label, pretty_unit
 from fieldkit.report.figures import (
     attenuation_bars,
     field_comparison,
@@ -20,13 +21,7 @@ from fieldkit.report.figures import (
     psd_comparison,
     training_curves,
 )
-from fieldkit.report.style import (
-    CONTROLLER_STYLES,
-    axis_label,
-    controller_style,
-    pretty_unit,
-    savefig,
-)
+from fieldkit.report.style import CONTROLLER_STYLES, controller_style, savefig
 
 mpl.use("Agg")
 

@@ -23,17 +23,17 @@ import pytest
 from matplotlib.figure import Figure
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
-from test_selection import _road, make_run, synthetic_runs
+from tests.analysis.test_selection import _road, make_run, synthetic_runs
 
 from fieldkit._version import __version__
 from fieldkit.analysis.field import FieldResults, FieldSettings, analyse_field
 from fieldkit.analysis.selection import SelectionResult, select_best_runs
 from fieldkit.analysis.tables import ComparisonTable
-from fieldkit.errors import ReportError
+from fieldkit.core.errors import ReportError
+from fieldkit.core.run import Run
 from fieldkit.report.build import ReportPaths, build_report, field_report_sections
 from fieldkit.report.html import FigureBlock, Section, TableBlock, render_html
 from fieldkit.report.provenance import Provenance, collect_provenance
-from fieldkit.run import Run
 
 SCRIPT = '<script>alert("pwned")</script>'
 SECTION_KEYS = ["summary", "field", "simulation", "comfort", "quality", "provenance"]

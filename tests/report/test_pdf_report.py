@@ -16,7 +16,7 @@ from PIL import Image
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_html_report import Built, built_report
 
-from fieldkit.errors import FieldkitError
+from fieldkit.core.errors import FieldkitError
 from fieldkit.report.html import FigureBlock, Section, TableBlock, provenance_section
 from fieldkit.report.pdf import weasyprint_available, write_pdf
 from fieldkit.report.provenance import collect_provenance

@@ -10,12 +10,12 @@ import time
 from pathlib import Path
 
 import pytest
-from test_runstore import make_run
+from tests.store.test_runstore import make_run
 
-from fieldkit.errors import StoreError
-from fieldkit.run import Run, RunMeta
+from fieldkit.core.atomic import STALE_AGE_S, TEMP_MARK, remove_stale_temps, temp_path_for
+from fieldkit.core.errors import StoreError
+from fieldkit.core.run import Run, RunMeta
 from fieldkit.store import RunStore, validate_run_name
-from fieldkit.store.atomic import STALE_AGE_S, TEMP_MARK, remove_stale_temps, temp_path_for
 
 
 def _renamed(run: Run, **changes: object) -> Run:
@@ -88,7 +88,7 @@ _LIVE_WRITER = textwrap.dedent(
     """
     import sys
     sys.path.insert(0, {tests!r})
-    from test_runstore import make_run
+    from tests.store.test_runstore import make_run
     from fieldkit.store import RunStore
     store = RunStore({root!r})
     for i in range({n}):

@@ -17,10 +17,10 @@ import pyarrow.parquet as pq
 import pytest
 
 from fieldkit import __version__
-from fieldkit.errors import StoreError
-from fieldkit.run import QualityFlag, Run, RunMeta
+from fieldkit.core.atomic import STALE_AGE_S, TEMP_MARK
+from fieldkit.core.errors import StoreError
+from fieldkit.core.run import QualityFlag, Run, RunMeta
 from fieldkit.store import RunStore, run_from_arrow, run_to_arrow
-from fieldkit.store.atomic import STALE_AGE_S, TEMP_MARK
 
 
 def make_run(
@@ -236,7 +236,7 @@ _WRITER = textwrap.dedent(
     """
     import sys
     sys.path.insert(0, {tests!r})
-    from test_runstore import make_run
+    from tests.store.test_runstore import make_run
     from fieldkit.store import RunStore
     store = RunStore({root!r})
     i = 0

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from fieldkit.errors import TrainingError
+from fieldkit.core.errors import TrainingError
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from fieldkit.control import fnn
-from fieldkit.errors import TrainingError
+from fieldkit.core.errors import TrainingError
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ def bp_train(
     """Run ``hyper.iterations`` gradient steps from ``theta0``; returns the final vector.
 
     ``callback(k, theta)`` is called after every step (for the error-rate history).
-    Raises :class:`~fieldkit.errors.TrainingError` if the cost becomes non-finite (learning
+    Raises :class:`~fieldkit.core.errors.TrainingError` if the cost becomes non-finite (learning
     rate too large).
     """
     theta = np.array(theta0, dtype=float)

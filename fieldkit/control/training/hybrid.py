@@ -29,7 +29,7 @@ from fieldkit.control.training.afsa import AfsaHyper, afsa_minimise
 from fieldkit.control.training.bp import BpHyper, bp_train
 from fieldkit.control.training.pso import PsoHyper, pso_minimise
 from fieldkit.control.training.target import ERROR_RATE_DEFINITION, TrainingData, error_rate
-from fieldkit.errors import ParameterError, TrainingError, unknown_name
+from fieldkit.core.errors import ParameterError, TrainingError, unknown_name
 
 METHODS: tuple[str, ...] = ("bp", "afsa", "pso-bp", "afsa-bp")
 """Training methods accepted by :func:`train`."""

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from fieldkit.control.training.afsa import OptimiserResult
-from fieldkit.errors import TrainingError
+from fieldkit.core.errors import TrainingError
 
 
 @dataclass(frozen=True)

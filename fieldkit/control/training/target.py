@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from fieldkit.errors import TrainingError
+from fieldkit.core.errors import TrainingError
 
 ERROR_RATE_DEFINITION = (
     "error rate = 100 * ||e - e'||_2 / ||e'||_2 over the held-out samples and both outputs "

@@ -1,0 +1,143 @@
+"""The run: the unit everything in fieldkit speaks of.
+
+A :class:`Run` is one drive over the test section with one controller: metadata, a table of
+calibrated channels on one time base, each with its unit, and quality flags. Ingest produces
+it from a recording (MCAP, ROS 1/2 bag, CSV), the synthetic campaign produces it through the
+same ingest path, the store keeps it and analysis reads it. Nothing downstream knows which
+format a run came from.
+
+Times: the table's ``t`` column is float seconds from the run's start (analysis time); the
+absolute start is ``RunMeta.start_time_ns`` (integer nanoseconds since the Unix epoch, as in
+the recording).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import pandas as pd
+
+from fieldkit.core.errors import AnalysisError
+
+STANDARD_CHANNELS: Mapping[str, str] = {
+    "t": "s",
+    "body_acc": "m/s^2",
+    "pitch_acc": "rad/s^2",
+    "roll_acc": "rad/s^2",
+    "pitch_rate": "rad/s",
+    "roll_rate": "rad/s",
+    "pitch": "rad",
+    "roll": "rad",
+    "speed": "m/s",
+    "distance": "m",
+    **{f"corner_acc_{c}": "m/s^2" for c in ("fl", "fr", "rl", "rr")},
+    **{f"defl_{c}": "m" for c in ("fl", "fr", "rl", "rr")},
+    **{f"defl_vel_{c}": "m/s" for c in ("fl", "fr", "rl", "rr")},
+    **{f"pressure_{c}": "Pa" for c in ("fl", "fr", "rl", "rr")},
+    **{f"valve_cmd_{c}": "V" for c in ("fl", "fr", "rl", "rr")},
+    "oil_temperature": "degC",
+}
+"""The analysis channels a calibrated run may hold, with their units. ``body_acc`` is the
+vertical acceleration at the centre of mass with gravity and tilt removed; pitch and roll
+follow the sign conventions of :mod:`fieldkit.core.signals`."""
+
+
+@dataclass(frozen=True)
+class RunMeta:
+    """What is known about a run besides its signals."""
+
+    run_id: str
+    """Unique id within the store, e.g. ``"demo/passive/07"``."""
+    campaign: str
+    """Campaign name."""
+    controller: str
+    """Controller name as logged (``passive``, ``bp-ts``, ``afsa-bp-ts``, ...)."""
+    run_index: int
+    """Index of the run within its controller's series, from 0."""
+    target_speed_mps: float
+    """Planned ground speed [m/s]."""
+    start_time_ns: int
+    """Start of the run, integer nanoseconds since the Unix epoch."""
+    oil_temperature_start_degc: float | None = None
+    """Hydraulic oil temperature at the start of the run [degC], if logged."""
+    source_file: str = ""
+    """Path of the recording the run was ingested from."""
+    source_sha256: str = ""
+    """SHA-256 of the source file's bytes (hex)."""
+    extra: Mapping[str, Any] = field(default_factory=dict)
+    """Everything else the recording's metadata holds (operator notes, firmware, sprayer,
+    section, seed for synthetic runs ...), as JSON-able values."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form."""
+        out = dataclasses.asdict(self)
+        out["extra"] = dict(self.extra)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> RunMeta:
+        """Inverse of :meth:`to_dict`; unknown keys go to ``extra``."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        known = {k: v for k, v in data.items() if k in names}
+        extra = dict(known.pop("extra", {}) or {})
+        extra.update({k: v for k, v in data.items() if k not in names})
+        return cls(**known, extra=extra)
+
+
+@dataclass(frozen=True)
+class QualityFlag:
+    """One quality finding about a run."""
+
+    code: str
+    """Machine-readable code: ``saturation``, ``dropout``, ``out_of_range``,
+    ``speed_band``, ``truncated``, ``clock``, ``duplicate_stamps``, ``gap`` ..."""
+    channel: str
+    """Channel or topic concerned (``""`` for the whole run)."""
+    message: str
+    """What was found, for a person."""
+    severity: str = "warning"
+    """``"info"``, ``"warning"`` (usable with care) or ``"error"`` (not usable)."""
+
+
+@dataclass
+class Run:
+    """A calibrated run: metadata, one table of channels on one time base, quality flags."""
+
+    meta: RunMeta
+    data: pd.DataFrame
+    """Channels as columns; ``t`` [s] from the run's start, uniformly sampled."""
+    units: dict[str, str] = field(default_factory=dict)
+    """Unit of each column (defaults from :data:`STANDARD_CHANNELS`)."""
+    quality: list[QualityFlag] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if "t" not in self.data.columns:
+            raise AnalysisError(f"run {self.meta.run_id!r}: the table has no 't' column")
+        for col in self.data.columns:
+            if col not in self.units and col in STANDARD_CHANNELS:
+                self.units[col] = STANDARD_CHANNELS[col]
+
+    @property
+    def usable(self) -> bool:
+        """True when no quality flag has severity ``"error"``."""
+        return not any(q.severity == "error" for q in self.quality)
+
+    @property
+    def fs_hz(self) -> float:
+        """Sample rate of the table [Hz]."""
+        t = self.data["t"].to_numpy()
+        if len(t) < 2:
+            raise AnalysisError(f"run {self.meta.run_id!r}: fewer than two samples")
+        return float((len(t) - 1) / (t[-1] - t[0]))
+
+    def channel(self, name: str) -> pd.Series:
+        """One channel by name, with an error that names the run and the channels held."""
+        if name not in self.data.columns:
+            held = ", ".join(map(str, self.data.columns))
+            raise AnalysisError(
+                f"run {self.meta.run_id!r} has no channel {name!r}; it holds: {held}"
+            )
+        return self.data[name]
