@@ -16,7 +16,8 @@ from pathlib import Path
 
 from fieldkit.campaign.plan import default_plan
 from fieldkit.campaign.runs import plan_runs, simulate_run
-from fieldkit.campaign.synth import _write, build_recording, simulate_campaign, truth_frame
+from fieldkit.campaign.simulate import simulate_campaign
+from fieldkit.campaign.synth import _write, build_recording, truth_frame
 
 
 def split(index: int) -> str:

@@ -42,7 +42,7 @@ from fieldkit.campaign.fleet import FleetPlan, build_fleet, fleet_subset, load_f
 from fieldkit.checks.tasks import metrics_on
 from fieldkit.core.errors import ParameterError
 from fieldkit.core.executor import DaskExecutor, Executor, ProcessExecutor
-from fieldkit.ingest.tasks import ingest_on
+from fieldkit.ingest.batch import ingest_on
 from fieldkit.store import RunStore
 
 MB = 1024.0**2

@@ -1,9 +1,10 @@
 """fieldkit: field-data pipeline and test analysis for active hydro-pneumatic suspension trials.
 
-The package is organised by pipeline stage: ``plant`` (sprayer model and roads),
-``control`` (controllers, observer, training), ``recording`` (field formats),
-``store`` (run store and catalog), ``analysis`` (metrics, selection, replay) and
-``report`` (tables, figures, HTML/PDF).
+Sub-packages are the stages of the pipeline, in layers (a package imports only the layers
+below it; ``docs/architecture.md``): ``cli``; ``demo``; ``studies`` (the paper's simulation
+studies and calibrations); ``report``; ``checks``, ``campaign``, ``ingest``; ``analysis``,
+``sim``, ``store``, ``recording``; ``control``, ``sensors``; ``plant``; ``core`` (errors,
+the array contract, the run, the executor, the paper's numbers).
 """
 
 from fieldkit._version import __version__

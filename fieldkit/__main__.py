@@ -1,7 +1,8 @@
-"""``python -m fieldkit`` runs the CLI."""
+"""``python -m fieldkit``: the ``fieldkit`` command (:func:`fieldkit.cli.main`)."""
 
 import sys
 
 from fieldkit.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":
+    sys.exit(main())

@@ -8,7 +8,6 @@ into one line on stderr and a non-zero exit status, never a traceback.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import errno
 import os
 import re
@@ -16,19 +15,33 @@ import secrets
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, NoReturn, TypeAlias
 
 from fieldkit._version import __version__
 from fieldkit.core.errors import FieldkitError, ParameterError
+from fieldkit.core.paper import TABLE3_PASSIVE, TABLE4_PASSIVE, TABLE6_PASSIVE, body_row_text
+from fieldkit.core.signals import ACTUATORS
+from fieldkit.core.units import KMH
 
 if TYPE_CHECKING:
     from fieldkit.analysis.spectra import WelchSettings
     from fieldkit.core.executor import Executor
+    from fieldkit.studies.suite import StudyOutputs
 
-KMH = 1.0 / 3.6
-"""One km/h in m/s: the CLI takes speeds in km/h as test engineers say them."""
 
 Handler = Callable[[argparse.Namespace], int]
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr with exit status 2,
+    as every other error of the CLI (:data:`EXIT_EPILOG`); the usage is in ``--help``."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+_Commands: TypeAlias = "argparse._SubParsersAction[_Parser]"
+"""The subcommands of a parser, as each ``_add_*`` function adds its own."""
 
 
 def _positive(kind: type[float] | type[int]) -> Callable[[str], float | int]:
@@ -98,30 +111,87 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+TRAIN_METHOD, TRAIN_SEED, TRAIN_ACTUATOR = "afsa-bp", 0, "valve"
+"""What ``fieldkit train`` trains without ``--method``, ``--seed``, ``--actuator``."""
+
+_TRAIN_OPTIONS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
+    ("--out", "out", ("",)),
+    ("--method", "method", ("",)),
+    ("--seed", "seed", ("", "--build-defaults")),
+    ("--max-evals", "max_evals", ("--linear",)),
+)
+"""Each option of ``fieldkit train`` that not every mode takes: (option, dest, the modes
+that take it; ``""`` is training one model)."""
+
+
+def _train_mode(args: argparse.Namespace) -> str:
+    """``"--build-defaults"``, ``"--linear"`` or ``""`` (train one model), after refusing
+    an option the mode does not take and a missing ``--out``."""
+    mode = "--build-defaults" if args.build_defaults else "--linear" if args.linear else ""
+    for option, dest, modes in _TRAIN_OPTIONS:
+        if getattr(args, dest) is not None and mode not in modes:
+            raise ParameterError(
+                f"train{' ' + mode if mode else ''}: {option} does not apply (it is for "
+                f"{' or '.join(m or 'training one model' for m in modes)}); drop it"
+            )
+    if not mode and args.out is None:
+        raise ParameterError(
+            "train: --out MODEL.json is required to train one model (or give "
+            "--build-defaults or --linear to rebuild the shipped controllers)"
+        )
+    return mode
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
+    mode = _train_mode(args)
+    if mode == "--linear":
+        from fieldkit.control.gains import gains_path
+        from fieldkit.sim.tuning.linear import build_gains
+
+        check_output(gains_path(), "file", mode)
+        given: dict[str, Any] = {}  # build_gains's own defaults for the others
+        if args.actuator is not None:
+            given["actuators"] = (args.actuator,)
+        if args.max_evals is not None:
+            given["max_evals"] = args.max_evals
+        build_gains(**given)
+        print(f"wrote {gains_path()}")
+        return 0
+    seed = TRAIN_SEED if args.seed is None else args.seed
+    actuator = args.actuator or TRAIN_ACTUATOR
+    if mode == "--build-defaults":
+        from fieldkit.core.data import data_path
+        from fieldkit.sim.tuning.defaults import build_defaults
+
+        out_dir = data_path("controllers")
+        check_output(out_dir, "dir", mode)
+        for name, path in build_defaults(actuator, out_dir, seed=seed).items():
+            print(f"{name}: {path}")
+        return 0
     from fieldkit.control import model_io
     from fieldkit.control.training.hybrid import train
     from fieldkit.control.training.target import ERROR_RATE_DEFINITION
     from fieldkit.sim.tuning.defaults import fnn_controller, provenance, tune_pipeline
 
-    pipe = tune_pipeline(args.actuator)
-    res = train(args.method, args.seed, pipe.data)
-    ctrl = fnn_controller(pipe, res, f"{args.method}-ts")
+    method = args.method or TRAIN_METHOD
+    pipe = tune_pipeline(actuator)
+    res = train(method, seed, pipe.data)
+    ctrl = fnn_controller(pipe, res, f"{method}-ts")
     model_io.save(ctrl, Path(args.out), provenance(pipe, res))
     print(f"{args.out}: final_error_rate {res.final_error_rate:.2f} %")
     print(f"error rate: {ERROR_RATE_DEFINITION}")
     return 0
 
 
-def _add_calibrate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_calibrate(sub: _Commands) -> None:
     p = sub.add_parser(
         "calibrate",
         help="refit the paper preset's unpublished parameters to Tables 4 and 3's passive rows",
         description="Fit the pitch and roll inertia and the strut orifice area to the six "
         "passive figures the paper publishes: the mean passive RMS over SEEDS class-D runs at "
-        "20 km/h (paper road convention; Table 4: 1.471 m/s^2, 1.535 rad/s^2, 0.430 rad/s^2) "
-        "and the obstacle's ptp over the first 10 s (Table 3: 7.737 m/s^2, 4.322 rad/s^2, "
-        "2.052 rad/s^2), by least squares on their log errors. Prints the fitted values that "
+        f"20 km/h (paper road convention; Table 4: {body_row_text(TABLE4_PASSIVE)}) and the "
+        f"obstacle's ptp over the first 10 s (Table 3: {body_row_text(TABLE3_PASSIVE)}), by "
+        "least squares on their log errors. Prints the fitted values that "
         "fieldkit/plant/params.py holds for the 'paper' preset.",
     )
     p.add_argument(
@@ -134,7 +204,7 @@ def _add_calibrate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> 
     p.set_defaults(handler=_cmd_calibrate)
 
 
-def _add_train(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_train(sub: _Commands) -> None:
     p = sub.add_parser(
         "train",
         help="train the FNN that sets the variable universe's expansion factors",
@@ -142,12 +212,47 @@ def _add_train(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "AFSA-BP on the closed-loop training record and write the controller as JSON with "
         "its provenance and final_error_rate [%].",
     )
-    p.add_argument("--method", choices=("bp", "pso-bp", "afsa", "afsa-bp"), default="afsa-bp")
-    p.add_argument("--seed", type=int, default=0, help="training seed")
     p.add_argument(
-        "--actuator", choices=("valve", "ideal"), default="valve", help="actuator to train for"
+        "--method",
+        choices=("bp", "pso-bp", "afsa", "afsa-bp"),
+        default=None,
+        help=f"training method (default: {TRAIN_METHOD})",
     )
-    p.add_argument("--out", required=True, metavar="MODEL.json")
+    p.add_argument("--seed", type=int, default=None, help=f"training seed (default: {TRAIN_SEED})")
+    p.add_argument(
+        "--actuator",
+        choices=ACTUATORS,
+        default=None,
+        help=f"actuator to train for (default: {TRAIN_ACTUATOR}; with --linear: both)",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="MODEL.json",
+        help="the model file to write (required to train one model; default: none with "
+        "--build-defaults or --linear, which write into fieldkit/data/controllers)",
+    )
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument(
+        "--build-defaults",
+        action="store_true",
+        help="rebuild the shipped fuzzy controllers for --actuator with --seed (ts-fixed, "
+        "vu-ts, bp-ts, afsa-bp-ts and, where the full-state structure wins, afsa-bp-ts-2in) "
+        "in fieldkit/data/controllers; takes minutes",
+    )
+    mode.add_argument(
+        "--linear",
+        action="store_true",
+        help="re-tune the shipped skyhook and LQR gains for --actuator "
+        "(fieldkit/data/controllers/linear_gains.json); takes minutes",
+    )
+    p.add_argument(
+        "--max-evals",
+        type=_positive(int),
+        default=None,
+        metavar="N",
+        help="with --linear: evaluations of J per controller and actuator (default: 200)",
+    )
     p.set_defaults(handler=_cmd_train, outputs=(("out", "file", "--out"),))
 
 
@@ -166,7 +271,8 @@ def _require_recordings(directory: Path) -> None:
 def _cmd_ingest(args: argparse.Namespace) -> int:
     import logging
 
-    from fieldkit.ingest import IngestOptions, ingest_directory
+    from fieldkit.ingest import IngestOptions
+    from fieldkit.ingest.batch import ingest_on
     from fieldkit.store import RunStore
 
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -177,27 +283,15 @@ def _cmd_ingest(args: argparse.Namespace) -> int:
     options = IngestOptions(
         force=args.force, time_base=args.time_base, max_decompressed=args.max_decompressed
     )
-    if args.scheduler or args.cluster:
-        from fieldkit.core.executor import executor_from_options
-        from fieldkit.ingest.tasks import ingest_on
-
-        with executor_from_options(args.scheduler, args.cluster, args.workers) as ex:
-            report = ingest_on(
-                ex, directory, RunStore(Path(args.store)), args.channel_map, options=options
-            )
-    else:
-        report = ingest_directory(
-            directory,
-            RunStore(Path(args.store)),
-            args.channel_map,
-            options=options,
-            workers=args.workers,
+    with _executor(args) as ex:
+        report = ingest_on(
+            ex, directory, RunStore(Path(args.store)), args.channel_map, options=options
         )
     print(report)
     return EXIT_FAILED if report.n_failed else EXIT_OK
 
 
-def _add_ingest(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_ingest(sub: _Commands) -> None:
     p = sub.add_parser(
         "ingest",
         help="ingest a directory of field recordings into a run store",
@@ -222,12 +316,6 @@ def _add_ingest(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         default=None,
         help="header stamps (default) or log time",
     )
-    p.add_argument(
-        "--workers",
-        type=_positive(int),
-        default=None,
-        help="worker processes (default: one per CPU core)",
-    )
     p.add_argument("--force", action="store_true", help="re-ingest unchanged files too")
     p.add_argument(
         "--max-decompressed",
@@ -237,21 +325,16 @@ def _add_ingest(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         help="refuse a recording whose chunks decompress to more than BYTES in all "
         "(default: 64x the file's size, at least 256 MiB; guards against decompression bombs)",
     )
-    _add_cluster_options(p)
+    _add_executor_options(p)
     p.set_defaults(handler=_cmd_ingest, outputs=(("store", "dir", "--store"),))
 
 
 def _cmd_campaign_simulate(args: argparse.Namespace) -> int:
-    from fieldkit.campaign.synth import simulate_campaign
+    from fieldkit.campaign.simulate import simulate_on
+    from fieldkit.campaign.synth import DEFAULT_WORKERS
 
-    if args.scheduler or args.cluster:
-        from fieldkit.campaign.tasks import simulate_on
-        from fieldkit.core.executor import executor_from_options
-
-        with executor_from_options(args.scheduler, args.cluster, args.workers) as ex:
-            summary = simulate_on(ex, args.plan, Path(args.out), args.seed, args.runs)
-    else:
-        summary = simulate_campaign(args.plan, Path(args.out), args.seed, args.runs, args.workers)
+    with _executor(args, DEFAULT_WORKERS) as ex:
+        summary = simulate_on(ex, args.plan, Path(args.out), args.seed, args.runs)
     print(summary)
     return 0
 
@@ -266,13 +349,13 @@ def _cmd_campaign_calibrate(args: argparse.Namespace) -> int:
 
 
 def _cmd_campaign_sample(args: argparse.Namespace) -> int:
-    from fieldkit.campaign.synth import simulate_sample
+    from fieldkit.campaign.simulate import simulate_sample
 
     print(simulate_sample(Path(args.out)))
     return 0
 
 
-def _add_campaign(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_campaign(sub: _Commands) -> None:
     p = sub.add_parser(
         "campaign",
         help="simulate a field campaign in the field format, or calibrate its section",
@@ -294,17 +377,14 @@ def _add_campaign(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         "--runs", type=_positive(int), default=None, help="runs per controller (default: plan's)"
     )
     sim.add_argument("--plan", default=None, metavar="campaign.toml", help="default: paper-field")
-    sim.add_argument(
-        "--workers", type=_positive(int), default=None, help="processes (default: 2 at most)"
-    )
-    _add_cluster_options(sim)
+    _add_executor_options(sim, "2 at most")
     sim.set_defaults(handler=_cmd_campaign_simulate, outputs=(("out", "dir", "--out"),))
     cal = csub.add_parser(
         "calibrate",
         help="fit the field section to Table 6's passive row",
         description="Fit the section's roughness, wheel-track ripple and its left/right "
-        "correlation so the passive runs' mean RMS matches Table 6's passive row (1.831 "
-        "m/s^2, 0.923 rad/s^2, 0.358 rad/s^2); prints the values for campaign.toml.",
+        "correlation so the passive runs' mean RMS matches Table 6's passive row "
+        f"({body_row_text(TABLE6_PASSIVE)}); prints the values for campaign.toml.",
     )
     cal.add_argument("--plan", default=None, metavar="campaign.toml", help="default: paper-field")
     cal.add_argument("--runs", type=_positive(int), default=8, help="passive runs averaged")
@@ -321,17 +401,12 @@ def _add_campaign(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
 def _cmd_demo(args: argparse.Namespace) -> int:
     from fieldkit.demo import run_demo
 
-    run_demo(
-        Path(args.root),
-        runs=args.runs,
-        n_seeds=args.seeds,
-        fig8=args.fig8,
-        workers=args.workers,
-    )
+    with _executor(args) as ex:
+        run_demo(Path(args.root), runs=args.runs, n_seeds=args.seeds, fig8=args.fig8, executor=ex)
     return 0
 
 
-def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_demo(sub: _Commands) -> None:
     p = sub.add_parser(
         "demo",
         help="the main job on the embedded default: campaign, ingest, analysis, report",
@@ -343,6 +418,13 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--runs", type=_positive(int), default=None, help="runs per controller (default: 20)"
     )
+    _add_study_inputs(p)
+    _add_executor_options(p, dask=False)
+    p.set_defaults(handler=_cmd_demo, outputs=(("root", "dir", "--root"),))
+
+
+def _add_study_inputs(p: argparse.ArgumentParser) -> None:
+    """The inputs of the paper's simulation studies a report embeds: ``--seeds``, ``--fig8``."""
     p.add_argument("--seeds", type=_positive(int), default=8, help="Table 4 road seeds")
     p.add_argument(
         "--fig8",
@@ -351,26 +433,6 @@ def _add_demo(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="Fig. 8 curves from `fieldkit study fig8 --out FILE` (default: the committed "
         "fieldkit/data/studies/fig8.json)",
     )
-    p.add_argument(
-        "--workers",
-        type=_positive(int),
-        default=None,
-        help="worker processes (default: one per CPU core)",
-    )
-    p.set_defaults(handler=_cmd_demo, outputs=(("root", "dir", "--root"),))
-
-
-@contextlib.contextmanager
-def _executor(args: argparse.Namespace) -> Iterator[Executor | None]:
-    """The Dask executor ``--scheduler``/``--cluster`` ask for, closed afterwards; None
-    (this process) when neither is given."""
-    if not (args.scheduler or args.cluster):
-        yield None
-        return
-    from fieldkit.core.executor import executor_from_options
-
-    with executor_from_options(args.scheduler, args.cluster, None) as ex:
-        yield ex
 
 
 def _welch_settings(segment_s: float | None) -> WelchSettings | None:
@@ -388,40 +450,32 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from fieldkit.store import RunStore
 
     source = Path(args.source)
-    if (source / "catalog.sqlite").exists():
-        store = RunStore(source)
-        files: list[Path] = []
-        n_failed = 0
-    elif source.is_dir():
-        from fieldkit.ingest import ingest_directory
-
-        _require_recordings(source)
-        store = RunStore(Path(args.out) / "store")
-        batch = ingest_directory(source, store, workers=args.workers)
-        print(batch)
-        n_failed = batch.n_failed
-        files = sorted(p for p in source.rglob("*") if p.is_file() and p.suffix != ".parquet")
-    else:
+    is_store = (source / "catalog.sqlite").exists()
+    if not (is_store or source.is_dir()):
         raise ParameterError(
             f"report: {source} is neither a run store (no catalog.sqlite) nor a campaign "
             "directory of recordings"
         )
-    tables = []
-    figures = []
-    if args.with_studies:
-        from fieldkit.studies.suite import Fig8Curves, default_fig8_path, run_studies
-
-        fig8_path = Path(args.fig8) if args.fig8 else default_fig8_path()
-        curves = Fig8Curves.from_json(fig8_path.read_text()) if fig8_path.exists() else None
-        studies = run_studies(n_seeds=args.seeds, fig8=curves)
-        tables, figures = studies.tables, studies.figures
+    if not is_store:
+        _require_recordings(source)
+    store = RunStore(source if is_store else Path(args.out) / "store")
+    files: list[Path] = []
+    n_failed = 0
     with _executor(args) as ex:
+        if not is_store:
+            from fieldkit.ingest.batch import ingest_on
+
+            batch = ingest_on(ex, source, store)
+            print(batch)
+            n_failed = batch.n_failed
+            files = sorted(p for p in source.rglob("*") if p.is_file() and p.suffix != ".parquet")
+        studies = _studies(args, ex)
         paths = report_from_runs(
             store,
             Path(args.out),
             campaign=args.campaign,
-            simulation_tables=tables,
-            simulation_figures=figures,
+            simulation_tables=studies.tables,
+            simulation_figures=studies.figures,
             files=files,
             command=sys.argv,
             campaign_dir=source if (source / "manifest.json").exists() else None,
@@ -432,7 +486,16 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return EXIT_FAILED if n_failed else EXIT_OK  # the batch line above lists the failures
 
 
-def _add_report(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _studies(args: argparse.Namespace, executor: Executor) -> StudyOutputs:
+    """The paper's simulation studies ``--with-studies`` asks for (none without it)."""
+    from fieldkit.studies.suite import StudyOutputs, read_fig8, run_studies
+
+    if not args.with_studies:
+        return StudyOutputs()
+    return run_studies(n_seeds=args.seeds, fig8=read_fig8(args.fig8)[1], executor=executor)
+
+
+def _add_report(sub: _Commands) -> None:
     p = sub.add_parser(
         "report",
         help="write the HTML/PDF test report of a run store or campaign directory",
@@ -447,19 +510,7 @@ def _add_report(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         "--campaign", default=None, help="only this campaign of the store (default: all)"
     )
     p.add_argument("--with-studies", action="store_true", help="add the paper's simulation studies")
-    p.add_argument("--seeds", type=_positive(int), default=8, help="Table 4 road seeds")
-    p.add_argument(
-        "--fig8",
-        default=None,
-        metavar="FIG8.json",
-        help="Fig. 8 curves file (default: the committed fieldkit/data/studies/fig8.json)",
-    )
-    p.add_argument(
-        "--workers",
-        type=_positive(int),
-        default=None,
-        help="ingest processes (default: one per CPU core)",
-    )
+    _add_study_inputs(p)
     p.add_argument(
         "--psd-segment",
         type=_positive(float),
@@ -469,7 +520,7 @@ def _add_report(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         "must be at least S long); default: 10 s, or for a run shorter than that the "
         "largest power-of-two segment that averages 4 segments, stated on the plot",
     )
-    _add_cluster_options(p)
+    _add_executor_options(p)
     p.set_defaults(handler=_cmd_report, outputs=(("out", "dir", "--out"),))
 
 
@@ -499,7 +550,12 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
         print(fig5_study(args.seed, steady_state=True).to_pandas().to_string())
         return 0
-    study = ps._table_task(args.study_command, args.actuator, args.seeds)
+    from fieldkit.studies.tables import comparison_study
+
+    controllers = None if args.controllers is None else args.controllers.split(",")
+    study = comparison_study(
+        controllers, table=args.study_command, actuator=args.actuator, n_seeds=args.seeds
+    )
     name = args.study_command if args.actuator == "valve" else f"{args.study_command}-ideal"
     table = study.to_report_table(name)
     cost = study.cost_table(f"{name}-cost")
@@ -514,7 +570,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_study(sub: _Commands) -> None:
     p = sub.add_parser(
         "study",
         help="run a simulation study: Tables 3, 4, Figs. 5, 8, or the controller's limits",
@@ -532,8 +588,15 @@ def _add_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
             description=f"{text}, for passive, BP&T-S, AFSA-BP&T-S, skyhook and LQR under "
             "one actuator model.",
         )
-        t.add_argument("--actuator", choices=("valve", "ideal"), default="valve")
+        t.add_argument("--actuator", choices=ACTUATORS, default="valve", help="actuator model")
         t.add_argument("--seeds", type=_positive(int), default=8, help="road seeds 0..N-1")
+        t.add_argument(
+            "--controllers",
+            default=None,
+            metavar="NAMES",
+            help="comma-separated controller names or MODEL.json paths, passive added "
+            "(default: the table's rows)",
+        )
         t.add_argument(
             "--out", default=None, metavar="FILE.csv", help="write the table (default: print only)"
         )
@@ -552,7 +615,7 @@ def _add_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "committed fieldkit/data/studies/fig8.json is this command's output with 5 seeds).",
     )
     f8.add_argument("--seeds", type=_positive(int), default=5, help="training seeds 0..N-1")
-    f8.add_argument("--actuator", choices=("valve", "ideal"), default="ideal")
+    f8.add_argument("--actuator", choices=ACTUATORS, default="ideal", help="actuator model")
     f8.add_argument("--out", required=True, metavar="FIG8.json")
     f8.set_defaults(handler=_cmd_study, outputs=(("out", "file", "--out"),))
     lim = ssub.add_parser(
@@ -563,14 +626,45 @@ def _add_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         "fixed, classic and FNN universes and, with --actuator valve, the shipped gains on a "
         "valve with more flow or less lag; training roads only (fieldkit.studies.limits).",
     )
-    lim.add_argument("--actuator", choices=("valve", "ideal"), default="ideal")
+    lim.add_argument("--actuator", choices=ACTUATORS, default="ideal", help="actuator model")
     lim.set_defaults(handler=_cmd_study)
 
 
-def _add_cluster_options(p: argparse.ArgumentParser) -> None:
+def _executor_value(parser: str, option: str) -> Callable[[str], str]:
+    """An argparse type that checks ``option``'s value with ``fieldkit.core.executor``'s
+    ``parser`` (imported on use: ``--help`` stays instant)."""
+
+    def check(text: str) -> str:
+        import importlib
+
+        try:
+            getattr(importlib.import_module("fieldkit.core.executor"), parser)(text)
+        except ParameterError as err:
+            raise argparse.ArgumentTypeError(str(err).removeprefix(f"{option} ")) from err
+        return text
+
+    return check
+
+
+def _add_executor_options(
+    p: argparse.ArgumentParser, workers_default: str = "one per CPU core", *, dask: bool = True
+) -> None:
+    """Where the command's per-run tasks run: ``--workers`` and, with ``dask``, one of
+    ``--scheduler`` and ``--cluster`` (:func:`_executor` builds the executor from them)."""
+    p.add_argument(
+        "--workers",
+        type=_positive(int),
+        default=None,
+        metavar="N",
+        help=f"worker processes of the per-run tasks (default: {workers_default}; 1: all in "
+        "this process)",
+    )
+    if not dask:
+        return
     g = p.add_mutually_exclusive_group()
     g.add_argument(
         "--scheduler",
+        type=_executor_value("parse_scheduler", "--scheduler"),
         default=None,
         metavar="tcp://HOST:PORT",
         help="run the per-run tasks on this Dask distributed cluster (default: local "
@@ -578,6 +672,7 @@ def _add_cluster_options(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument(
         "--cluster",
+        type=_executor_value("parse_cluster", "--cluster"),
         default=None,
         metavar="local:N",
         help="start a local Dask cluster of N worker processes for the per-run tasks "
@@ -585,7 +680,21 @@ def _add_cluster_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _executor(args: argparse.Namespace, default_workers: int | None = None) -> Executor:
+    """The command's one executor, from ``--workers``, ``--cluster`` or ``--scheduler``
+    (:func:`fieldkit.core.executor.executor_from_options`; ``default_workers`` without
+    them, None: every core); every stage of the command runs on it. Close it (``with``)."""
+    from fieldkit.core.executor import executor_from_options
+
+    return executor_from_options(
+        getattr(args, "scheduler", None),
+        getattr(args, "cluster", None),
+        args.workers,
+        default_workers=default_workers,
+    )
+
+
+def _add_simulate(sub: _Commands) -> None:
     p = sub.add_parser(
         "simulate",
         help="simulate the sprayer over a road with a controller",
@@ -622,7 +731,7 @@ def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     p.add_argument("--preset", default="paper", help="plant preset (paper, ordinary)")
     p.add_argument(
         "--actuator",
-        choices=("valve", "ideal"),
+        choices=ACTUATORS,
         default="valve",
         help="valve: proportional-valve cylinder with Table 5's limits (default); "
         "ideal: force actuator without limits",
@@ -641,7 +750,7 @@ def _add_simulate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     p.set_defaults(handler=_cmd_simulate, outputs=(("out", "stream", "--out"),))
 
 
-def _add_road(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def _add_road(sub: _Commands) -> None:
     p = sub.add_parser(
         "road",
         help="generate the four wheel input profiles of an ISO 8608 road",
@@ -675,7 +784,7 @@ def _add_road(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``fieldkit`` command."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="fieldkit",
         description="Field-data pipeline and test analysis for active hydro-pneumatic "
         "suspension trials of large high-clearance sprayers.",
@@ -691,7 +800,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_ADDERS: list[Callable[[argparse._SubParsersAction[argparse.ArgumentParser]], None]] = [
+_ADDERS: list[Callable[[_Commands], None]] = [
     _add_simulate,
     _add_road,
     _add_calibrate,
@@ -865,7 +974,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"fieldkit {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

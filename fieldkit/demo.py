@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from fieldkit.core.executor import Executor
     from fieldkit.report.build import ReportPaths
 
 DEMO_SEED = 2024
@@ -60,7 +61,7 @@ def run_demo(
     runs: int | None = None,
     n_seeds: int = 8,
     fig8: Path | str | None = None,
-    workers: int | None = None,
+    executor: Executor | None = None,
     log: Log = _log,
 ) -> ReportPaths:
     """Build, ingest, analyse and report the demo campaign.
@@ -80,17 +81,25 @@ def run_demo(
         the committed result (``fieldkit/data/studies/fig8.json``, the same command's output
         for 5 seeds), since training 4 methods x 5 seeds takes longer than the demo's
         budget. A missing file leaves Fig. 8 out, with a line saying so.
-    workers
-        Worker processes for simulation and ingest (default: every core).
+    executor
+        Where every stage's tasks run: the campaign's runs, the ingest, the studies and the
+        report's checks (None: a local process pool on every core, closed at the end).
     log
         Where progress lines go.
     """
+    from fieldkit.core.executor import executor_from_options
+
+    if executor is None:
+        with executor_from_options() as pool:
+            return run_demo(
+                root, seed=seed, runs=runs, n_seeds=n_seeds, fig8=fig8, executor=pool, log=log
+            )
     from fieldkit.campaign.plan import default_plan
-    from fieldkit.campaign.synth import simulate_campaign
-    from fieldkit.ingest import ingest_directory
+    from fieldkit.campaign.simulate import simulate_on
+    from fieldkit.ingest.batch import ingest_on
     from fieldkit.report.build import report_from_runs
     from fieldkit.store import RunStore
-    from fieldkit.studies.suite import Fig8Curves, default_fig8_path, run_studies
+    from fieldkit.studies.suite import read_fig8, run_studies
 
     paths = DemoPaths.under(Path(root))
     t_start = time.perf_counter()
@@ -99,20 +108,18 @@ def run_demo(
         log(f"[1/4] demo campaign: present in {paths.campaign}")
     else:
         log(f"[1/4] demo campaign: simulating into {paths.campaign} (seed {seed}) ...")
-        summary = simulate_campaign(plan, paths.campaign, seed, runs, workers)
+        summary = simulate_on(executor, plan, paths.campaign, seed, runs)
         log(str(summary))
     log(f"[2/4] ingest {paths.campaign} -> {paths.store} ...")
-    batch = ingest_directory(paths.campaign, RunStore(paths.store), workers=workers)
+    batch = ingest_on(executor, paths.campaign, RunStore(paths.store))
     log(str(batch))
     log("[3/4] the paper's simulation studies ...")
-    fig8_path = Path(fig8) if fig8 is not None else default_fig8_path()
-    curves = None
-    if fig8_path.exists():
-        curves = Fig8Curves.from_json(fig8_path.read_text())
+    fig8_path, curves = read_fig8(fig8)
+    if curves is not None:
         log(f"  Fig. 8 from {fig8_path} ({curves.provenance.get('command', '')})")
     else:
         log(f"  Fig. 8 left out: {fig8_path} is missing (make it: fieldkit study fig8)")
-    studies = run_studies(n_seeds=n_seeds, fig8=curves, workers=workers, log=log)
+    studies = run_studies(n_seeds=n_seeds, fig8=curves, executor=executor, log=log)
     log(f"[4/4] selection, field analysis and report -> {paths.report} ...")
     recordings = sorted(paths.campaign.glob("*.mcap"))
     report = report_from_runs(
@@ -131,6 +138,7 @@ def run_demo(
         command=sys.argv,
         title="fieldkit demo: active HPS field trial of a large high-clearance sprayer",
         campaign_dir=paths.campaign,
+        executor=executor,
     )
     log(f"wrote {report.html}, {report.pdf} and {len(report.tables)} tables")
     log(f"demo finished in {time.perf_counter() - t_start:.0f} s")

@@ -18,7 +18,7 @@ from nbclient import NotebookClient
 
 from fieldkit.campaign.fleet import FleetPlan, build_fleet, sprayer_of
 from fieldkit.core.executor import ProcessExecutor
-from fieldkit.ingest.tasks import ingest_on
+from fieldkit.ingest.batch import ingest_on
 from fieldkit.store import RunStore
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "04_fleet_query.ipynb"

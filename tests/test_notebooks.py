@@ -28,7 +28,7 @@ import pytest
 from nbclient import NotebookClient
 
 from fieldkit.analysis.field import CONTROLLER_LABELS
-from fieldkit.analysis.tables import PAPER_VALUES
+from fieldkit.core.paper import PAPER_VALUES
 from fieldkit.ingest import ingest_directory
 from fieldkit.store import RunStore
 
@@ -289,7 +289,8 @@ def test_02_compare_controllers_on_the_sample(
 def clean_campaign(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, RunStore]:
     """3 fault-free runs x 3 controllers x 8 s (the sample's plan without its faults), so
     the all-runs statistics exist."""
-    from fieldkit.campaign.synth import SAMPLE_SEED, sample_plan, simulate_campaign
+    from fieldkit.campaign.simulate import simulate_campaign
+    from fieldkit.campaign.synth import SAMPLE_SEED, sample_plan
 
     root = tmp_path_factory.mktemp("clean")
     p = sample_plan()

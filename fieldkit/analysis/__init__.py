@@ -12,8 +12,10 @@
   table.
 * :mod:`~fieldkit.analysis.field` - Table 6 from the best-matched runs, all-runs statistics,
   ISO 2631-1 per controller.
-* :mod:`~fieldkit.analysis.tables` - :class:`ComparisonTable` (fieldkit beside the paper) and
-  the paper's published numbers.
+* :mod:`~fieldkit.analysis.tables` - :class:`ComparisonTable` (fieldkit beside the paper's
+  published numbers, :mod:`fieldkit.core.paper`).
+
+Derivations and the readings of ISO 2631-1 and of the paper: ``docs/analysis.md``.
 """
 
 from fieldkit.analysis.comfort import (
@@ -53,10 +55,9 @@ from fieldkit.analysis.statistics import (
     summarize,
     welch_t_test,
 )
-from fieldkit.analysis.tables import PAPER_VALUES, ComparisonTable, MetricSpec
+from fieldkit.analysis.tables import ComparisonTable, MetricSpec
 
 __all__ = [
-    "PAPER_VALUES",
     "WEIGHTINGS",
     "ComfortResult",
     "ComparisonTable",

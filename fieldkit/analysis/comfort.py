@@ -1,39 +1,12 @@
 """ISO 2631-1 whole-body vibration: frequency weightings, weighted RMS, VDV, MTVV, crest factor.
 
-Frequency weightings (ISO 2631-1:1997 Annex A; ISO 8041 gives the same filters), as the
-product of
-
-* band limiting: 2nd-order Butterworth high-pass at f1 and low-pass at f2
-  ``Hh = s^2 / (s^2 + w1 s / Q1 + w1^2)``, ``Hl = w2^2 / (s^2 + w2 s / Q1 + w2^2)``,
-  ``Q1 = 1/sqrt(2)``;
-* a transition (acceleration-velocity) step
-  ``Ht = (1 + s / w3) / (1 + s / (Q4 w4) + s^2 / w4^2)``;
-* an upward step ``Hs = (s^2 + w5 s / Q5 + w5^2) / (s^2 + w6 s / Q6 + w6^2)``.
-
-Reading chosen for the upward step: ``Hs`` is taken with unit gain at high frequency (gain
-(f5/f6)^2 ~ 0.5 at low frequency). Written with the extra factor (w6/w5)^2 that normalises it
-to unit gain at 0 Hz (as ``shared/PAPER-NOTES.md`` writes it), every |Wk| would be 2.0x the
-standard's tabulated values (0.482 at 1 Hz, 1.054 at 6.3 Hz ...); the tables decide, and the
-tests check them.
-
-Digital filters. Sprayer logs are sampled at 200 Hz (IMU) or 1 kHz (analog block), so f2 =
-100 Hz sits at or near Nyquist, where neither a pre-warped bilinear transform (tan(pi/2) is
-infinite) nor a matched-z design (zeros forced to z = -1) can follow the analogue filter.
-fieldkit therefore runs the IIR filter at an internal rate ``m * fs`` with ``m`` the smallest
-integer giving ``m * fs >= 16 * f2`` (1.6 kHz: m = 8 at 200 Hz, m = 2 at 1 kHz): the signal is
-band-limited-interpolated up by ``m`` (:func:`scipy.signal.resample_poly`), filtered by the
-cascade of the analogue stages, each mapped by a bilinear transform pre-warped at its own
-corner frequency, and taken back at the original sample instants. The low-pass stage is
-kept, never dropped. Measured deviation of the digital magnitude from the analogue one: below
-1 % up to min(0.4 fs, f2) (tests pin it). A second, analogue-exact implementation,
-``method="fft"``, multiplies the spectrum of the zero-padded record by the analogue response
-W(j 2 pi f); it is non-causal at the record's ends but exact in magnitude and phase.
-
-Metrics (ISO 2631-1 §6): weighted RMS ``a_w``; running RMS with a 1 s linear (rectangular)
-window or the standard's exponential one (Eq. 3 of ISO 2631-1); MTVV = the largest running
-RMS; VDV = (integral a_w^4 dt)^(1/4); crest factor = max |a_w| / a_w. ISO 2631-1 §6.3.1 asks
-for the additional methods when MTVV / a_w > 1.5 or VDV / (a_w T^(1/4)) > 1.75 (crest factor
-> 9 is the older criterion); :class:`ComfortResult` reports those ratios.
+The weightings (Wk, Wd, We, Wc, Wj) are the standard's analogue filters of Annex A: band
+limits, transition step and upward step, the upward step with unit gain at high frequency
+as the standard's tables require. ``method="iir"`` runs them digitally at an oversampled
+internal rate (f2 = 100 Hz lies at or near Nyquist of a 200 Hz or 1 kHz log);
+``method="fft"`` applies the analogue response exactly on the record's spectrum. Metrics
+follow §6: a_w and MTVV in the signal's unit (m/s^2, rad/s^2), VDV in unit * s^0.25.
+Filters, the reading of the upward step and the digital design: ``docs/analysis.md``.
 """
 
 from __future__ import annotations
@@ -56,7 +29,7 @@ if TYPE_CHECKING:
 
 _Q1 = 1.0 / math.sqrt(2.0)  # Butterworth band limits
 INTERNAL_RATE_FACTOR = 16.0
-"""The IIR runs at a rate of at least this many times f2 (see the module docstring)."""
+"""The IIR runs at a rate of at least this many times f2 (``docs/analysis.md``)."""
 
 
 @dataclass(frozen=True)
@@ -207,7 +180,7 @@ def weighting(name: str | WeightingSpec) -> WeightingSpec:
 
 @dataclass(frozen=True, eq=False)
 class DigitalWeighting:
-    """A weighting as a causal IIR filter for one sample rate (see the module docstring)."""
+    """A weighting as a causal IIR filter for one sample rate (``docs/analysis.md``)."""
 
     spec: WeightingSpec
     fs_hz: float
@@ -489,7 +462,7 @@ def comfort(
     spec
         Weighting name or :class:`WeightingSpec`.
     method
-        ``"iir"`` (causal digital filter) or ``"fft"`` (analogue-exact); see module docstring.
+        ``"iir"`` (causal digital filter) or ``"fft"`` (analogue-exact); see ``docs/analysis.md``.
     running
         Running-RMS integration for MTVV: ``"linear"`` 1 s window or ``"exponential"``.
     detrend

@@ -1,19 +1,11 @@
 """Field results: Table 6 from the best-matched runs, and statistics over all valid runs.
 
-* Table 6 (§3.2): RMS of body, pitch and roll acceleration of each controller's best-matched
-  run (:mod:`fieldkit.analysis.selection`) and the improvement rate against passive,
-  ``(passive - active) / passive x 100 %``.
-* Beside it, over every valid run (the selection's candidates: runs that passed its gates):
-  mean, standard deviation and bootstrap CI of every metric; the improvement rate of the
-  means with its bootstrap CI; Welch's t-test and a permutation test of each controller
-  against passive, and of the active controllers against each other
-  (:mod:`fieldkit.analysis.statistics`).
-* ISO 2631-1 per run and controller: Wk on body (vertical) acceleration, We on pitch and roll
-  angular acceleration; weighted RMS a_w, VDV, MTVV (1 s) and crest factor
-  (:mod:`fieldkit.analysis.comfort`).
-
-The RMS is about zero (``sqrt(mean(x^2))``), as in :func:`fieldkit.analysis.metrics.rms`;
-non-finite samples (bridged gaps) are dropped first and counted in ``n_dropped``.
+:func:`analyse_field` gives Table 6 (§3.2: RMS of body [m/s^2], pitch and roll [rad/s^2]
+acceleration of each controller's best-matched run, :mod:`fieldkit.analysis.selection`,
+and the improvement against passive), the all-runs statistics with bootstrap CIs and
+tests (:mod:`fieldkit.analysis.statistics`) and ISO 2631-1 per run and controller (Wk on
+body, We on pitch and roll; :mod:`fieldkit.analysis.comfort`). Non-finite samples are
+dropped and counted in ``n_dropped``. See ``docs/analysis.md``.
 """
 
 from __future__ import annotations
@@ -77,8 +69,13 @@ def _finite(x: np.ndarray) -> tuple[np.ndarray, int]:
 
 
 def run_metrics(run: Run, settings: FieldSettings) -> dict[str, float | int | str]:
-    """RMS and ISO 2631-1 values of one run (one flat record; units in
-    :data:`RUN_METRIC_UNITS`)."""
+    """RMS and ISO 2631-1 values of one run, one flat record.
+
+    Per metric channel ``<ch>``: ``rms_<ch>``, ``rms_w_<ch>`` (weighted RMS) and ``mtvv_<ch>``
+    in the channel's unit (``MetricSpec.unit``: m/s^2 or rad/s^2), ``vdv_<ch>`` in that unit
+    times s^0.25, ``crest_<ch>`` (dimensionless); ``n_dropped``, the most non-finite samples
+    left out of one channel.
+    """
     rec: dict[str, float | int | str] = {
         "run_id": run.meta.run_id,
         "controller": run.meta.controller,

@@ -1,19 +1,10 @@
 """Time-domain metrics of the paper's tables: RMS, peak-to-peak over a window, improvement.
 
-* Table 3 reports the peak-to-peak (ptp) value of the first 10 s of a 20 s obstacle run:
-  ``ptp(x, t_s=t, window_s=(0.0, 10.0))``.
-* Tables 4 and 6 report RMS values and an "improvement rate"
-  ``(passive - active) / passive x 100 %``: positive means the active suspension is better
-  (lower). :func:`improvement_rate` implements exactly that.
-* Table 3 prints the same quantity with the opposite sign ("-20.0 %" for a 20 % reduction),
-  i.e. as the relative change ``(active - passive) / passive x 100 %``;
-  :func:`relative_change` gives that form, so a table can print the paper's way while every
-  other number in fieldkit follows "positive = better".
-
-The RMS here is about zero, not about the mean (``sqrt(mean(x**2))``), as the paper's RMS of
-an acceleration about its static equilibrium. Pass ``detrend=True`` to take it about the mean.
-
-The observer tracking index Er of Eq. (9) lives in :mod:`fieldkit.control.tracking`.
+:func:`ptp` over a window (Table 3: the first 10 s), :func:`rms` about zero (Tables 4, 6;
+``detrend=True`` about the mean), :func:`improvement_rate`
+``(passive - active) / passive x 100 %`` (positive = better) and :func:`relative_change`,
+the opposite sign Table 3 prints. The observer's Er of Eq. (9) is in
+:mod:`fieldkit.control.tracking`. See ``docs/analysis.md``.
 """
 
 from __future__ import annotations

@@ -1,43 +1,13 @@
 """Best-matched run selection (§3.2 of the paper).
 
-The paper drove 20 runs per controller and kept, for each controller, "the test with the
-best environmental variable control and the highest similarity in vibration reduction
-curves under the same road section" (§3.2). It does not say how. fieldkit scores every run
-on six components, each in [0, 1], and keeps the run with the highest weighted mean:
-
-==================  ===========================================================  ==========
-component           score (1 = ideal)                                            raw value
-==================  ===========================================================  ==========
-``speed_mean``      ``exp(-|mean(v) - v_target| / speed_tolerance_mps)``         [m/s]
-``speed_spread``    ``exp(-std(v) / speed_spread_tolerance_mps)``                [m/s]
-``oil_temperature`` ``exp(-|T_start - T_ref| / oil_temperature_tolerance_degc)``  [degC]
-``completeness``    ``min(1, T_run / T_expected) x finite fraction``             [-]
-``quality``         ``max(0, 1 - warning_penalty x n_warnings)``                 [-]
-``similarity``      ``max(0, median_j r(run, j))`` over the other candidates     [-]
-==================  ===========================================================  ==========
-
-Similarity (the reading fieldkit chose): each run's body, pitch and roll accelerations are
-band-passed to 0.5-5 Hz (the body modes, 0.7-4 Hz; drift and sensor noise outside are
-removed), resampled on a common grid of *distance travelled* (so runs at slightly different
-speeds line up on the road, not on the clock), and correlated with every other candidate
-run of every controller. For each pair the Pearson correlation is taken at the distance lag
-within ``+-max_lag_m`` that maximises the mean over the three channels (one lag for all
-channels: they share the road, and the runs may start at slightly different points of the
-section); the pair's similarity is that mean correlation. A run's similarity is the median
-over its pairs, so one odd run cannot pull the others down.
-
-Why correlation and not 0.5-5 Hz coherence: correlation in the distance domain is what
-"similar curves" means when Fig. 14 is read; it is blind to amplitude (the controllers are
-*meant* to change amplitude, so selection must not reward a low RMS: no component looks at
-the RMS) and needs no segment averaging, whereas a coherence estimate on one 50 s run has
-few Welch segments at the 0.1-0.2 Hz resolution the body modes need and is biased upward.
-
-Hard gates exclude a run before scoring, with the reason in the score table: an ``error``
-quality flag (``Run.usable`` is False), a missing channel, a mean speed off target by more
-than ``max_speed_error_fraction``, a completeness below ``min_completeness``. Excluded runs
-are not references for the similarity of the others.
-
-Determinism: nothing is random; ties in the total score (within 1e-12) are broken by run id.
+The paper keeps, per controller, "the test with the best environmental variable control
+and the highest similarity in vibration reduction curves" without saying how. fieldkit
+scores every run on six components in [0, 1] (mean speed, speed spread, oil temperature,
+completeness, quality flags, and similarity: the correlation of the 0.5-5 Hz body, pitch
+and roll accelerations with the other runs on a grid of distance travelled) and keeps the
+run with the highest weighted mean. No component looks at the RMS. Hard gates exclude a
+run first, with the reason; nothing is random, ties go by run id. The score formulas and
+why correlation rather than coherence: ``docs/analysis.md``.
 """
 
 from __future__ import annotations
@@ -52,6 +22,7 @@ from scipy import integrate, signal
 
 from fieldkit.core.errors import AnalysisError, ParameterError
 from fieldkit.core.run import Run
+from fieldkit.core.signals import BODY_SIGNALS
 
 COMPONENTS: tuple[str, ...] = (
     "speed_mean",
@@ -131,7 +102,7 @@ class SelectionCriteria:
     """Gate: a completeness below this excludes the run [-] (a truncated recording)."""
     warning_penalty: float = 0.25
     """Quality score lost per warning-level flag [-]."""
-    channels: tuple[str, ...] = ("body_acc", "pitch_acc", "roll_acc")
+    channels: tuple[str, ...] = BODY_SIGNALS
     """Channels compared for similarity (Table 6's three signals)."""
     band_hz: tuple[float, float] = (0.5, 5.0)
     """Band-pass before correlation [Hz]: the body modes (0.7-4 Hz)."""
@@ -419,12 +390,13 @@ def select_best_runs(
     criteria: SelectionCriteria | None = None,
     controllers: Sequence[str] | None = None,
 ) -> SelectionResult:
-    """Choose the best-matched run of each controller (§3.2); see the module docstring.
+    """Choose the best-matched run of each controller (§3.2); the scores: ``docs/analysis.md``.
 
     Parameters
     ----------
     runs
-        The campaign's runs, usable or not (use :func:`runs_from_store` for a store).
+        The campaign's runs, usable or not (from a store:
+        :func:`fieldkit.store.runstore.runs_from_store`).
     weights, criteria
         Component weights and the scales, gates and similarity settings.
     controllers

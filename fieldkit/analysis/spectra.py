@@ -1,22 +1,10 @@
 """Power spectral density by Welch's method, with every parameter stated.
 
-The spectra of Figs. 9b and 10b/d are PSDs of accelerations. The paper does not say how it
-computed them; fieldkit's defaults (:class:`WelchSettings`) are:
-
-* Hann window, segments of 10 s (0.1 Hz resolution: enough to place the paper's main
-  frequencies, 0.5 Hz to 2.5 Hz), 50 % overlap, the mean of each segment removed
-  (``detrend="constant"``), mean of the segment periodograms;
-* one-sided, scaled as a density [unit^2/Hz]: the integral over 0 .. fs/2 is the variance of
-  the (detrended) signal (Parseval). White noise of variance sigma^2 sampled at fs has the
-  level 2 sigma^2 / fs;
-* a signal shorter than one segment (a short run) gets a shorter segment instead of an
-  error: the largest power-of-two number of samples that still averages
-  :attr:`WelchSettings.min_segments` segments (:meth:`WelchSettings.fit_segment`). The
-  coarser resolution is stated with the spectrum. ``adapt=False`` (an explicitly asked
-  segment, ``fieldkit report --psd-segment S``) keeps the segment and refuses a short signal.
-
-A :class:`Spectrum` carries its settings; :meth:`Spectrum.describe` is the text that goes on
-every plot and into every caption.
+The spectra of Figs. 9b and 10b/d are acceleration PSDs [unit^2/Hz], one-sided, scaled as
+a density (Parseval: the integral is the variance). The paper does not say how it computed
+them; :class:`WelchSettings` holds fieldkit's choice (Hann, 10 s segments, 50 % overlap,
+shorter segments for short runs) and a :class:`Spectrum` carries its settings, which
+:meth:`Spectrum.describe` puts on every plot. The defaults and why: ``docs/analysis.md``.
 """
 
 from __future__ import annotations

@@ -1,24 +1,11 @@
 """Statistics over runs: spread, bootstrap confidence intervals, tests between controllers.
 
-The paper reports one best-matched run per controller (§3.2). fieldkit also reports, over all
-valid runs of each controller, the mean, spread and a bootstrap confidence interval of every
-metric and of every improvement rate, and whether the difference between two controllers is
-significant:
-
-* :func:`bootstrap_ci` - CI of a statistic of one sample (BCa by default, percentile on
-  request), via :func:`scipy.stats.bootstrap`, seeded;
-* :func:`improvement_ci` - CI of the improvement rate of the means,
-  ``(mean(passive) - mean(active)) / mean(passive) x 100 %``, resampling the two groups of
-  runs independently (they are different runs, not pairs);
-* :func:`welch_t_test` - Welch's unequal-variance t-test (Welch-Satterthwaite df);
-* :func:`permutation_test` - the difference of means under relabelling of the runs: exact
-  enumeration when the number of relabellings is at most ``n_resamples``, else seeded Monte
-  Carlo with the (count + 1) / (n + 1) estimate;
-* :func:`hedges_g` - standardised difference of means with the small-sample correction.
-
-Sign convention: tests and effect sizes are computed on ``baseline - controller``, so for a
-metric where lower is better (RMS) a positive statistic means the controller is better.
-Everything random takes ``seed``; the same seed gives the same numbers.
+Beside the paper's one best-matched run per controller (§3.2), every metric and every
+improvement rate over all valid runs: :func:`summarize`, :func:`bootstrap_ci`,
+:func:`improvement_ci` (the two groups resampled independently), :func:`welch_t_test`,
+:func:`permutation_test` (exact or seeded Monte Carlo) and :func:`hedges_g`. Tests and
+effect sizes are computed on ``baseline - controller``: for RMS, positive means the
+controller is better. Same ``seed``, same numbers. Definitions: ``docs/analysis.md``.
 """
 
 from __future__ import annotations

@@ -6,8 +6,8 @@ side by side, the improvement rate against a baseline row, and notes on where an
 two differ. It renders as a DataFrame (:meth:`~ComparisonTable.to_pandas`), CSV, escaped
 HTML and a stable text form (:meth:`~ComparisonTable.to_text`, also ``str()``).
 
-:data:`PAPER_VALUES` holds the paper's published numbers. They are reference values shown
-beside fieldkit's and are never used to compute anything.
+The paper's published numbers live in :mod:`fieldkit.core.paper`. They are reference values
+shown beside fieldkit's and are never used to compute anything.
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ import pandas as pd
 
 from fieldkit.analysis.metrics import improvement_rate
 from fieldkit.core.atomic import atomic_write_bytes
-from fieldkit.core.errors import AnalysisError, ReportError, unknown_name
+from fieldkit.core.errors import AnalysisError, ReportError
+from fieldkit.core.paper import PaperTable, paper_table
 
 
 @dataclass(frozen=True)
@@ -58,114 +59,8 @@ BODY_METRICS: tuple[MetricSpec, ...] = (
 """Table 6's (and Table 4's) three RMS metrics."""
 
 
-@dataclass(frozen=True)
-class PaperTable:
-    """Numbers as the paper publishes them (reference only, never used in computation)."""
-
-    source: str
-    """Where in the paper, e.g. ``"Table 6"``."""
-    values: Mapping[str, Mapping[str, float]]
-    """Row -> metric key -> value, in the metric's unit."""
-    improvement_pct: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
-    """Row -> metric key -> improvement rate [%] as printed, in fieldkit's sign convention
-    (positive = lower than the baseline = better)."""
-    note: str = ""
-
-
 def _frozen(d: Mapping[str, Mapping[str, float]]) -> Mapping[str, Mapping[str, float]]:
     return MappingProxyType({k: MappingProxyType(dict(v)) for k, v in d.items()})
-
-
-_B, _P, _R = "body_acc", "pitch_acc", "roll_acc"
-
-PAPER_VALUES: Mapping[str, PaperTable] = MappingProxyType(
-    {
-        # Table 3 (obstacle, peak-to-peak of the first 10 s of a 20 s run). The paper prints
-        # the rates as relative changes (-20.0 % for a 20 % reduction); they are stored here
-        # with fieldkit's sign (+20.0 = 20 % lower than passive).
-        "table3": PaperTable(
-            "Table 3",
-            _frozen(
-                {
-                    "passive": {_B: 7.737, _P: 4.322, _R: 2.052},
-                    "bp-ts": {_B: 6.188, _P: 4.083, _R: 1.218},
-                    "afsa-bp-ts": {_B: 6.001, _P: 3.889, _R: 1.088},
-                }
-            ),
-            _frozen(
-                {
-                    "bp-ts": {_B: 20.0, _P: 5.5, _R: 40.6},
-                    "afsa-bp-ts": {_B: 22.4, _P: 10.0, _R: 50.4},
-                }
-            ),
-            "obstacle excitation; ptp [m/s^2, rad/s^2]; printed rates are relative changes",
-        ),
-        # Table 4 (class-D random road at 20 km/h, RMS).
-        "table4": PaperTable(
-            "Table 4",
-            _frozen(
-                {
-                    "passive": {_B: 1.471, _P: 1.535, _R: 0.430},
-                    "bp-ts": {_B: 1.193, _P: 1.275, _R: 0.097},
-                    "afsa-bp-ts": {_B: 1.066, _P: 1.203, _R: 0.091},
-                }
-            ),
-            _frozen(
-                {
-                    "bp-ts": {_B: 19.9, _P: 16.9, _R: 77.4},
-                    "afsa-bp-ts": {_B: 28.5, _P: 21.6, _R: 78.8},
-                }
-            ),
-            "class D road, 20 km/h, simulation; RMS",
-        ),
-        # Table 6 (field test, 15 km/h, best-matched run per controller, RMS).
-        "table6": PaperTable(
-            "Table 6",
-            _frozen(
-                {
-                    "passive": {_B: 1.831, _P: 0.923, _R: 0.358},
-                    "bp-ts": {_B: 1.667, _P: 0.832, _R: 0.275},
-                    "afsa-bp-ts": {_B: 1.496, _P: 0.708, _R: 0.259},
-                }
-            ),
-            _frozen(
-                {
-                    "bp-ts": {_B: 9.0, _P: 9.5, _R: 23.2},
-                    "afsa-bp-ts": {_B: 18.3, _P: 23.3, _R: 27.7},
-                }
-            ),
-            "field test, 15 km/h, one best-matched run per controller; RMS",
-        ),
-        # Fig. 8 (final FNN training error rate [%] by training method; text of §2.3.3).
-        "fig8": PaperTable(
-            "Fig. 8",
-            _frozen(
-                {
-                    "AFSA": {"error_rate": 18.1},
-                    "BP": {"error_rate": 10.3},
-                    "PSO-BP": {"error_rate": 8.5},
-                    "AFSA-BP": {"error_rate": 3.9},
-                }
-            ),
-            note="final training error rate of the FNN; the paper does not define the target",
-        ),
-        # Fig. 5 / Eq. (9) (observer tracking index Er [%], text of §2.2.1).
-        "fig5": PaperTable(
-            "Fig. 5",
-            _frozen({"sprung": {"er": 79.22}, "unsprung": {"er": 81.62}}),
-            note="Er of Eq. (9), sprung and unsprung mass velocity",
-        ),
-    }
-)
-"""The paper's published numbers by table, as reference values beside fieldkit's."""
-
-
-def paper_table(key: str) -> PaperTable:
-    """One of :data:`PAPER_VALUES` by key (``table3``, ``table4``, ``table6``, ``fig8``,
-    ``fig5``)."""
-    if key not in PAPER_VALUES:
-        raise unknown_name("paper table", key, list(PAPER_VALUES))
-    return PAPER_VALUES[key]
 
 
 def paper_rate_inconsistencies(key: str, *, tolerance_pct: float = 0.1) -> list[str]:
@@ -210,7 +105,7 @@ FORMULA_PREFIXES = ("=", "+", "-", "@", "\t", "\r")
 injection")."""
 
 
-def csv_safe_cell(value: object) -> object:
+def _csv_safe_cell(value: object) -> object:
     """``value`` with a single quote in front when it is a string a spreadsheet would run as
     a formula; numbers, and strings that are plain numbers (``"-1.5"``), are left as they are.
     """
@@ -231,10 +126,10 @@ def csv_safe(frame: pd.DataFrame) -> pd.DataFrame:
     out = frame.copy()
     for col in out.columns:
         if not pd.api.types.is_numeric_dtype(out[col].dtype):
-            out[col] = out[col].map(csv_safe_cell)
-    out = out.rename(columns=csv_safe_cell, index=csv_safe_cell)
-    out.index.names = [csv_safe_cell(n) for n in out.index.names]
-    out.columns.names = [csv_safe_cell(n) for n in out.columns.names]
+            out[col] = out[col].map(_csv_safe_cell)
+    out = out.rename(columns=_csv_safe_cell, index=_csv_safe_cell)
+    out.index.names = [_csv_safe_cell(n) for n in out.index.names]
+    out.columns.names = [_csv_safe_cell(n) for n in out.columns.names]
     return out
 
 
@@ -292,7 +187,8 @@ class ComparisonTable:
         baseline
             Row the improvement rates refer to (None: no rates).
         paper
-            The paper's numbers (a :data:`PAPER_VALUES` key or a :class:`PaperTable`).
+            The paper's numbers (a :data:`fieldkit.core.paper.PAPER_VALUES` key or a
+            :class:`PaperTable`).
         rows
             Row order (default: the order of ``values``).
         row_labels, notes, caption
@@ -577,7 +473,7 @@ def fig8_comparison(
     """Fig. 8's final FNN training error rates [%] by method beside the paper's.
 
     ``target`` states what the error rate is measured against (the paper never defines the
-    FNN's training target, see PAPER-NOTES), shown as a note.
+    FNN's training target: ``docs/paper-readings.md``), shown as a note.
     """
     return ComparisonTable.build(
         "fig8",

@@ -1,15 +1,19 @@
-"""The field campaign: the trial plan (``campaign.toml``), the synthetic 20-run campaign and
-the calibration of its road section.
+"""The field campaign: the trial plan (``campaign.toml``), the synthetic campaign, fleets.
 
 * :mod:`.plan`: the plan as frozen dataclasses, :func:`load_plan`, :func:`write_plan`;
-* :mod:`.section`: the field section (random ISO 8608 surface + track corrugation);
+* :mod:`.section`: the field section (random ISO 8608 surface and track corrugation);
 * :mod:`.thermal`: oil heating over the campaign and its effect on the plant;
 * :mod:`.runs`: what differs between runs, one run's simulation;
+* :mod:`.daq`: the simulated sensor readings as recording streams;
 * :mod:`.faults`: the bad runs on purpose;
-* :mod:`.synth`: :func:`simulate_campaign`, the recordings, manifest and truth files;
+* :mod:`.synth`: the recordings, manifest and truth files of each run;
+* :mod:`.simulate`: :func:`simulate_campaign`, the per-run task and the stage on an executor;
+* :mod:`.fleet`: many sprayers' campaigns.
 
+Derivations and the reading of the paper: ``docs/campaign.md``.
 """
 
+from fieldkit.campaign.daq import sensor_streams
 from fieldkit.campaign.plan import (
     CampaignPlan,
     FaultPlan,
@@ -19,11 +23,10 @@ from fieldkit.campaign.plan import (
     plan_from_dict,
     write_plan,
 )
-from fieldkit.campaign.synth import TABLE6, TABLE6_PASSIVE, CampaignSummary, simulate_campaign
+from fieldkit.campaign.simulate import simulate_campaign
+from fieldkit.campaign.synth import CampaignSummary
 
 __all__ = [
-    "TABLE6",
-    "TABLE6_PASSIVE",
     "CampaignPlan",
     "CampaignSummary",
     "FaultPlan",
@@ -31,6 +34,7 @@ __all__ = [
     "default_plan_path",
     "load_plan",
     "plan_from_dict",
+    "sensor_streams",
     "simulate_campaign",
     "write_plan",
 ]

@@ -6,13 +6,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from mcap.reader import make_reader
 
+from fieldkit.core.atomic import NEW_FILE_MODE, atomic_write_bytes
 from fieldkit.core.errors import RecordingError
 from fieldkit.recording.model import AnalogStream
 
@@ -92,9 +92,7 @@ def truncate_mid_chunk(path: str | Path, at_log_time_ns: int) -> dict[str, Any]:
     target = next((c for c in chunks if c.message_end_time >= at_log_time_ns), chunks[-1])
     cut = target.chunk_start_offset + target.chunk_length // 2
     data = p.read_bytes()
-    tmp = p.with_name(f".{p.name}.tmp")
-    tmp.write_bytes(data[:cut])
-    os.replace(tmp, p)
+    atomic_write_bytes(p, data[:cut], durable=False, mode=NEW_FILE_MODE)
     return {
         "size_before_bytes": len(data),
         "size_after_bytes": cut,

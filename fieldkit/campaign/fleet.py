@@ -45,8 +45,9 @@ import numpy as np
 import pandas as pd
 
 from fieldkit.campaign.plan import CampaignPlan, default_plan
-from fieldkit.campaign.synth import CampaignSummary
-from fieldkit.campaign.tasks import SimulateItem, finish_campaign, prepare_campaign, simulate_task
+from fieldkit.campaign.simulate import SimulateItem, prepare_campaign, simulate_task
+from fieldkit.campaign.synth import CampaignSummary, write_manifest
+from fieldkit.core.atomic import NEW_FILE_MODE, atomic_write_bytes
 from fieldkit.core.errors import ParameterError
 from fieldkit.core.executor import Executor, map_runs
 
@@ -275,15 +276,14 @@ def build_fleet(
     for p, out, items in prepared:
         mine = entries[at : at + len(items)]
         at += len(items)
-        campaigns.append(finish_campaign(p, out, mine, float("nan")))
+        campaigns.append(write_manifest(p, out, mine, float("nan")))
     description = {
         "plan": fleet.to_dict(),
         "campaigns": [c.plan.campaign.name for c in campaigns],
         "n_runs": sum(len(c.runs) for c in campaigns),
     }
-    tmp = root / f".{FLEET_FILE}.tmp"
-    tmp.write_text(json.dumps(description, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-    tmp.replace(root / FLEET_FILE)
+    text = json.dumps(description, indent=1, sort_keys=True) + "\n"
+    atomic_write_bytes(root / FLEET_FILE, text.encode("utf-8"), durable=False, mode=NEW_FILE_MODE)
     return FleetSummary(root, fleet, tuple(campaigns), time.perf_counter() - tic)
 
 

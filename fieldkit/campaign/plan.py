@@ -24,8 +24,10 @@ from pathlib import Path
 from typing import Any
 
 from fieldkit.campaign.tomlio import build, fail, table_lines, toml_value
+from fieldkit.core.atomic import NEW_FILE_MODE, atomic_write_bytes
 from fieldkit.core.errors import ParameterError
 from fieldkit.core.schema import load_toml, suggestion
+from fieldkit.core.units import KMH
 
 ORDERS: tuple[str, ...] = ("blocked", "interleaved")
 """Trial orders: ``blocked`` drives all runs of one controller in a row (the paper:
@@ -37,8 +39,6 @@ FAULT_KINDS: tuple[str, ...] = ("dropout", "wrong_speed", "truncated")
 a file truncated in the middle of a chunk."""
 DEFAULT_PLAN_NAME = "paper-field"
 """Name of the shipped default plan (``fieldkit/data/campaigns/<name>.toml``)."""
-KMH = 1.0 / 3.6
-"""One km/h in m/s."""
 PLAN_MAX_BYTES = 1024**2
 """Largest ``campaign.toml`` read [bytes]; a plan is a few kilobytes."""
 
@@ -325,7 +325,7 @@ def plan_from_dict(data: Mapping[str, Any], *, source: str = "<plan>") -> Campai
         build(FaultPlan, f, source, f"faults[{i}]") for i, f in enumerate(raw_faults)
     )
     plan = CampaignPlan(**kwargs, source=source)
-    validate_plan(plan)
+    _validate_plan(plan)
     return plan
 
 
@@ -362,19 +362,20 @@ def _check(ok: bool, source: str, where: str, what: str) -> None:
 
 
 def _known_names() -> dict[str, list[str]]:
-    from fieldkit.control.registry import ACTUATORS, NAMES
+    from fieldkit.control.registry import NAMES
+    from fieldkit.core.signals import ACTUATORS
     from fieldkit.plant.params import PRESETS
     from fieldkit.sensors import PRESETS as SENSOR_SETS
 
     return {
         "controller": list(NAMES),
-        "actuator": list(ACTUATORS),
+        "actuator": sorted(ACTUATORS),
         "preset": list(PRESETS),
         "sensors": list(SENSOR_SETS),
     }
 
 
-def validate_plan(plan: CampaignPlan) -> None:
+def _validate_plan(plan: CampaignPlan) -> None:
     """Check the values of a plan (types are checked while reading).
 
     Raises
@@ -589,8 +590,6 @@ def write_plan(plan: CampaignPlan, path: str | Path, *, header: str = "") -> Pat
         The file written.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_name(f".{target.name}.tmp")
-    tmp.write_text(plan_to_toml(plan, header=header), encoding="utf-8")
-    tmp.replace(target)
+    text = plan_to_toml(plan, header=header)
+    atomic_write_bytes(target, text.encode("utf-8"), durable=False, mode=NEW_FILE_MODE)
     return target

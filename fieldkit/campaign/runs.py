@@ -23,17 +23,17 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
-from fieldkit.campaign.plan import KMH, CampaignPlan, FaultPlan, SectionPlan
+from fieldkit.campaign.plan import CampaignPlan, FaultPlan, SectionPlan
 from fieldkit.campaign.section import FieldSection
 from fieldkit.campaign.thermal import plant_at_temperature, schedule
 from fieldkit.control.base import Controller
+from fieldkit.core.units import KMH
 from fieldkit.plant.params import PlantParams, get_preset
+from fieldkit.plant.road.profile import FADE_IN_S
 from fieldkit.sim.engine import simulate
 from fieldkit.sim.result import SimulationResult
 
 FloatArray = NDArray[np.float64]
-RAMP_S = 2.0
-"""Fade-in of the road at the start of the lead-in [s] (at most the lead-in itself)."""
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,7 @@ class RunSpec:
         return next((f for f in self.faults if f.kind == kind), None)
 
 
-def controller_stem(name: str) -> str:
+def _controller_stem(name: str) -> str:
     """File-name form of a controller name (a model path gives its stem)."""
     return Path(name).stem if name.endswith(".json") else name
 
@@ -110,13 +110,13 @@ def plan_runs(plan: CampaignPlan) -> list[RunSpec]:
         for f in faults:
             if f.kind == "wrong_speed":
                 mean = f.speed_kmh * KMH
-        stem = f"{controller_stem(slot.controller)}-{slot.index:02d}"
+        stem = f"{_controller_stem(slot.controller)}-{slot.index:02d}"
         specs.append(
             RunSpec(
                 controller=slot.controller,
                 index=slot.index,
                 sequence=slot.sequence,
-                run_id=f"{plan.campaign.name}/{controller_stem(slot.controller)}/{slot.index:02d}",
+                run_id=f"{plan.campaign.name}/{_controller_stem(slot.controller)}/{slot.index:02d}",
                 stem=stem,
                 seed=run_seed,
                 speed_mean_mps=mean,
@@ -132,7 +132,7 @@ def plan_runs(plan: CampaignPlan) -> list[RunSpec]:
     return specs
 
 
-def speed_profile(
+def _speed_profile(
     plan: CampaignPlan, spec: RunSpec, n: int, rng: np.random.Generator
 ) -> FloatArray:
     """Ground speed [m/s] at ``n`` samples: the run's mean times ``1 + x``, ``x`` a
@@ -168,7 +168,7 @@ def field_section(plan: CampaignPlan) -> FieldSection:
     return sec
 
 
-def controller_for(plan: CampaignPlan, name: str) -> Controller | None:
+def _controller_for(plan: CampaignPlan, name: str) -> Controller | None:
     """The named controller for the plan's sprayer and actuator (None for passive)."""
     key = (name, plan.sprayer.actuator, plan.sprayer.preset)
     if key not in _CONTROLLERS:
@@ -232,7 +232,7 @@ def simulate_run(plan: CampaignPlan, spec: RunSpec) -> SimulatedRun:
     n_log = round(r.duration_s * fs)
     n = n_lead + n_log
     rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0]))
-    v = speed_profile(plan, spec, n, rng)
+    v = _speed_profile(plan, spec, n, rng)
     base = get_preset(plan.sprayer.preset)
     plant = plant_at_temperature(base, spec.oil_mean_degc, plan.thermal.reference_degc)
     wb = plant.sprayer.wheelbase_m
@@ -241,9 +241,9 @@ def simulate_run(plan: CampaignPlan, spec: RunSpec) -> SimulatedRun:
     start = x_log0 - float(dist[n_lead])
     section = field_section(plan)
     inputs = section.drive(
-        v, start, spec.lateral_offset_m, fs, wheelbase_m=wb, ramp_s=min(RAMP_S, r.lead_in_s)
+        v, start, spec.lateral_offset_m, fs, wheelbase_m=wb, ramp_s=min(FADE_IN_S, r.lead_in_s)
     )
-    ctrl = controller_for(plan, spec.controller)
+    ctrl = _controller_for(plan, spec.controller)
     result = simulate(plant, inputs, ctrl, actuator=plan.sprayer.actuator, fs_hz=fs, seed=spec.seed)
     x_rear = start + dist[n_lead:]
     return SimulatedRun(

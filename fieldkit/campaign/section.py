@@ -1,25 +1,12 @@
 """The field section: a random ISO 8608 surface plus a narrow-band undulation of the tracks.
 
-Why two parts. The field figures of Table 6 do not fit a plain ISO 8608 road under the
-``paper`` sprayer: on a class-D-like surface at 15 km/h that plant gives pitch/body RMS
-ratios near 1.05 and roll/body near 0.26 (the random surface excites heave and pitch
-alike), while the field gave pitch/body 0.50 and roll/body 0.20. A surface that excites
-heave (and some roll) but hardly pitch is one whose content sits at wavelengths where the
-rear wheels repeat what the front wheels did: ``lambda = wheelbase / k``. Farm tracks do
-carry such content: corrugation ("washboard") worn into the wheel tracks by the machines
-that use them, at the wavelength their bounce mode prints at the usual speed (for this
-sprayer ``v / f_heave = 4.17 / 2.8 = 1.49 m``). The reading chosen here (written in the
-plan, so it can be changed) is an undulation centred on ``wheelbase / 3 = 1.533 m``, a
-narrow Gaussian band (2 % relative bandwidth: patches of ~10 m), in each wheel track, the
-two tracks partly correlated. Its amplitude, the random surface's roughness and the
-tracks' correlation are the three unpublished quantities fitted to Table 6's passive row
-(:mod:`fieldkit.studies.calibrate_section`); the active runs are never part of that fit.
-
-The random part is :class:`fieldkit.plant.road.section.RoadSection` (exact profiles at any
-lateral position, isotropic coherence by default); its PSD level is set to the plan's
-``roughness_gd_n0_m3`` by scaling the class-D draw, which changes no random number. The
-undulation belongs to the wheel tracks (ruts): a sideways offset of a run moves the wheels
-over the random surface, not out of the ruts.
+The random part is a :class:`fieldkit.plant.road.section.RoadSection` at the plan's
+``roughness_gd_n0_m3``; the undulation is a corrugation of each wheel track centred on a
+wavelength of wheelbase / 3 (the rear wheels repeat what the front ones did, so it excites
+heave but hardly pitch), the two tracks partly correlated; it stays in the ruts when a run
+is offset sideways. Its amplitude, the roughness and the tracks' correlation are fitted to
+Table 6's passive row (:mod:`fieldkit.studies.calibrate_section`). Heights in m. Why two
+parts: ``docs/campaign.md``.
 """
 
 from __future__ import annotations
@@ -41,7 +28,7 @@ from fieldkit.plant.road.section import Coherence, RoadSection, drive_section
 FloatArray = NDArray[np.float64]
 
 
-def iso_class_of(gd_n0_m3: float) -> str:
+def _iso_class_of(gd_n0_m3: float) -> str:
     """ISO 8608 class letter whose bounds hold ``Gd(n0)`` [m^3]."""
     for letter in ISO8608_CLASSES:
         if road_class(letter).contains(gd_n0_m3):
@@ -133,7 +120,7 @@ class FieldSection:
         scale = math.sqrt(plan.roughness_gd_n0_m3 / road_class("D").gd_n0_m3)
         desc = (
             f"field section Gd(n0)={plan.roughness_gd_n0_m3 * 1e6:.1f}e-6 m^3 "
-            f"(class {iso_class_of(plan.roughness_gd_n0_m3)}) {plan.convention} "
+            f"(class {_iso_class_of(plan.roughness_gd_n0_m3)}) {plan.convention} "
             f"seed={plan.seed} L={base.length_m:g}m"
         )
         surface = dataclasses.replace(base, amp=base.amp * scale, description=desc)

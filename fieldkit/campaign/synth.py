@@ -1,29 +1,14 @@
 """The synthetic field campaign: every run simulated, recorded and written as a field file.
 
-:func:`simulate_campaign` follows a :class:`~fieldkit.campaign.plan.CampaignPlan`: for
-each run (:mod:`fieldkit.campaign.runs`) it simulates the sprayer over the field section,
-pushes the true signals through the sensor models (:mod:`fieldkit.sensors`: noise, bias
-drawn per run, filters, DAQ quantisation), adds the logged streams of the recording
-contract (valve commands, controller state, speed, GNSS, oil temperature), injects the
-planned faults, and writes ``<controller>-<index:02d>.mcap``. Beside the recordings:
-
-* ``campaign.toml``: the plan as simulated (its seed and run count),
-* ``manifest.json``: the truth for tests, per run: speed, offsets, oil temperature, seeds,
-  the faults injected and where, the true RMS of body, pitch and roll acceleration,
-* ``truth/<controller>-<index:02d>.parquet``: the simulation's true signals (never in the
-  recording) at ``[recording] truth_rate_hz``, for observer-accuracy and metric checks.
-
-Trial order is the plan's (``blocked``: 20 runs of a controller in a row as in the paper,
-or ``interleaved``). Runs are independent once drawn, so they run as tasks of a
-:mod:`fieldkit.cluster` executor (a local process pool by default).
-
-All or nothing: the campaign is written into a hidden sibling directory
-(``.<name>.fktmp-*``) that takes the place of ``out_dir`` only once every file is complete;
-a failed or interrupted campaign leaves ``out_dir`` as it was (a killed process can leave
-that hidden sibling, never a half-written campaign).
-Same plan and seed, same bytes in every file: the MCAP carries no wall-clock time (its
-attachment's create time is the first log time for synthetic runs), zstd is deterministic,
-the manifest's JSON has sorted keys and no timing.
+:func:`~fieldkit.campaign.simulate.simulate_campaign` follows a
+:class:`~fieldkit.campaign.plan.CampaignPlan`: each run (:mod:`fieldkit.campaign.runs`) is
+simulated over the field section, its true signals go through the sensor models
+(:mod:`fieldkit.sensors`, :mod:`fieldkit.campaign.daq`), the other logged streams and the
+planned faults are added, and it is written as ``<controller>-<index:02d>.mcap``, beside
+``campaign.toml``, ``manifest.json`` (the truth for tests) and ``truth/*.parquet`` (the
+true signals). Runs are tasks on a :mod:`fieldkit.core.executor` executor. All or nothing
+(a hidden sibling directory takes the place of ``out_dir`` once complete); same plan and
+seed, same bytes. The files and why they are reproducible: ``docs/campaign.md``.
 """
 
 from __future__ import annotations
@@ -36,40 +21,33 @@ import os
 import re
 import secrets
 import shutil
-import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from fieldkit._version import __version__
+from fieldkit.campaign.daq import sensor_streams
 from fieldkit.campaign.faults import drop_blocks, truncate_mid_chunk
 from fieldkit.campaign.plan import CampaignPlan, default_plan, load_plan, write_plan
 from fieldkit.campaign.runs import RunSpec, SimulatedRun, plan_runs, simulate_run
 from fieldkit.campaign.thermal import temperature_curve
+from fieldkit.core.atomic import NEW_FILE_MODE, atomic_write_bytes
 from fieldkit.core.errors import FieldkitError, ParameterError, RecordingError
-from fieldkit.core.signals import CORNERS, D_ALPHA1, D_ALPHA2, D_BETA, D_MODE
+from fieldkit.core.paper import TABLE6
+from fieldkit.core.signals import BODY_SIGNALS, CORNERS, D_ALPHA1, D_ALPHA2, D_BETA, D_MODE
 from fieldkit.recording import schemas
 from fieldkit.recording.model import MessageStream, Recording
 from fieldkit.sensors import SensorTruth, sensor_set
 
-if TYPE_CHECKING:
-    from fieldkit.core.executor import Executor
-
-TABLE6_PASSIVE: tuple[float, float, float] = (1.831, 0.923, 0.358)
-"""Table 6, passive field RMS: body [m/s^2], pitch [rad/s^2], roll [rad/s^2]."""
-TABLE6: dict[str, tuple[float, float, float]] = {
-    "passive": TABLE6_PASSIVE,
-    "bp-ts": (1.667, 0.832, 0.275),
-    "afsa-bp-ts": (1.496, 0.708, 0.259),
-}
-"""Table 6 rows, reported beside the simulated campaign (never a tuning target)."""
 MANIFEST = "manifest.json"
 PLAN_FILE = "campaign.toml"
 TRUTH_DIR = "truth"
+DEFAULT_WORKERS = 2
+"""Processes a campaign is simulated with when none are asked for (at most one per core)."""
 EARTH_RADIUS_M = 6_371_000.0
 """Mean Earth radius [m] for the local flat-earth GNSS positions."""
 SPEED_NOISE_MPS = 0.02
@@ -82,7 +60,7 @@ LOG_LATENCY_NS = 500_000
 """Delay from a slow stream's stamp to its log time [ns]."""
 SUFFIX = {"mcap": ".mcap", "rosbag2": "", "rosbag1": ".bag", "csv": ".csv"}
 _OUTPUT_RE = re.compile(
-    r"^(campaign\.toml|manifest\.json|\.manifest\.json\.tmp|truth"
+    r"^(campaign\.toml|manifest\.json|\.fktmp-.+-manifest\.json|truth"
     r"|.+-\d{2,}(\.mcap|\.bag|\.csv|\.csv\.json)?)$"
 )
 """Names of what a campaign writes into its directory (plan, manifest, truth, runs)."""
@@ -101,7 +79,7 @@ def truth_frame(sim: SimulatedRun, every: int = 1) -> pd.DataFrame:
     r, w = sim.result, sim.window
     idx = np.arange(w.start, w.stop, every)
     cols: dict[str, Any] = {"t": (idx - w.start) / float(r.metadata["fs_hz"])}
-    for j, name in enumerate(("body_acc", "pitch_acc", "roll_acc")):
+    for j, name in enumerate(BODY_SIGNALS):
         cols[name] = r.acc[idx, j]
     for j, name in enumerate(("z_b_rate", "pitch_rate", "roll_rate")):
         cols[name] = r.x[idx, 7 + j]
@@ -174,7 +152,7 @@ def build_recording(plan: CampaignPlan, sim: SimulatedRun) -> tuple[Recording, d
         seed=int(rng.integers(0, 2**31 - 1)),
         t0_ns=spec.start_time_ns,
     )
-    streams: dict[str, Any] = dict(readings.streams())
+    streams: dict[str, Any] = sensor_streams(readings)
     info: dict[str, Any] = {
         "imu_bias": {k: np.asarray(v).tolist() for k, v in readings.bias.items()}
     }
@@ -358,7 +336,8 @@ def run_one(plan: CampaignPlan, spec: RunSpec, out_dir: str | Path) -> dict[str,
     }
 
 
-def _resolve(plan: CampaignPlan | str | Path | None) -> CampaignPlan:
+def resolve_plan(plan: CampaignPlan | str | Path | None) -> CampaignPlan:
+    """The plan itself, the plan of a ``campaign.toml`` path, or the default plan (None)."""
     if plan is None:
         return default_plan()
     if isinstance(plan, CampaignPlan):
@@ -366,99 +345,8 @@ def _resolve(plan: CampaignPlan | str | Path | None) -> CampaignPlan:
     return load_plan(plan)
 
 
-def simulate_campaign(
-    plan: CampaignPlan | str | Path | None,
-    out_dir: str | Path,
-    seed: int | None = None,
-    runs: int | None = None,
-    workers: int | None = None,
-    *,
-    progress: bool | None = None,
-) -> CampaignSummary:
-    """Simulate a whole campaign into ``out_dir`` (the ``fieldkit campaign simulate``
-    command), all or nothing (see the module docstring).
-
-    Parameters
-    ----------
-    plan
-        A plan, a path to a ``campaign.toml``, or None for the default plan
-        (``paper-field``).
-    out_dir
-        Directory for ``campaign.toml``, the recordings, ``manifest.json`` and ``truth/``.
-    seed
-        Campaign seed (run-to-run variation); None takes the plan's. The section's own seed
-        is part of the plan and does not change with it.
-    runs
-        Runs per controller; None takes the plan's (the first ``runs`` of each series are
-        simulated; faults planned on later runs are dropped).
-    workers
-        Processes in the pool; None uses ``min(2, cpu count)``; 1 runs in this process.
-    progress
-        Show a progress bar on stderr; None: when stderr is a terminal.
-
-    Returns
-    -------
-    CampaignSummary
-
-    Raises
-    ------
-    ParameterError
-        An invalid plan (naming its file and key), bad ``runs`` or ``workers``.
-    FieldkitError
-        A run failed (the message names it).
-    """
-    from fieldkit.core.executor import ProcessExecutor, SerialExecutor
-
-    n_workers = min(2, os.cpu_count() or 1) if workers is None else int(workers)
-    if n_workers < 1:
-        raise ParameterError(f"simulate_campaign: workers = {workers} must be >= 1")
-    p = _resolve(plan)  # a bad plan fails here, before anything is written
-    n_runs = len(p.runs.controllers) * (p.runs.runs_per_controller if runs is None else runs)
-    # the same tasks on the same executors as ``--cluster``: identical bytes either way
-    ex: Executor = (
-        SerialExecutor()
-        if n_workers == 1 or n_runs <= 1
-        else ProcessExecutor(min(n_workers, n_runs))
-    )
-    with ex:
-        return simulate_into(ex, p, out_dir, seed, runs, progress=progress)
-
-
-def simulate_into(
-    executor: Executor | None,
-    plan: CampaignPlan | str | Path | None,
-    out_dir: str | Path,
-    seed: int | None = None,
-    runs: int | None = None,
-    *,
-    progress: bool | None = None,
-) -> CampaignSummary:
-    """Simulate a campaign with one task per run on ``executor`` (None: this process) into
-    ``out_dir``, all or nothing: :func:`simulate_campaign` and
-    :func:`fieldkit.campaign.tasks.simulate_on` both run this.
-
-    Raises
-    ------
-    FieldkitError
-        A run failed (the message names it and says that ``out_dir`` was left as it was).
-    """
-    from fieldkit.campaign.tasks import SimulateItem, simulate_task
-    from fieldkit.core.executor import map_runs
-    from fieldkit.core.progress import run_progress
-
-    tic = time.perf_counter()
-    out = Path(out_dir)
-    with _staged(out.absolute()) as stage:
-        p, specs = prepare_campaign(plan, stage, seed, runs)
-        items = [SimulateItem(p, s, str(stage)) for s in specs]
-        with run_progress([s.run_id for s in specs], "simulate", enabled=progress) as done:
-            entries = map_runs(executor, simulate_task, items, on_done=done)
-        summary = write_manifest(p, stage, entries, time.perf_counter() - tic)
-    return replace(summary, out_dir=out)
-
-
 @contextlib.contextmanager
-def _staged(out: Path) -> Iterator[Path]:
+def staged_campaign(out: Path) -> Iterator[Path]:
     """A fresh hidden sibling of ``out`` to write a campaign into; it becomes ``out`` when
     the block completes and is removed when the block fails."""
     if out.exists() and not out.is_dir():
@@ -527,9 +415,9 @@ def prepare_campaign(
 ) -> tuple[CampaignPlan, list[RunSpec]]:
     """The plan as it will be simulated (seed and run count applied), written to
     ``out_dir/campaign.toml``, and its runs in trial order. Shared by
-    :func:`simulate_campaign` and the cluster path (:func:`fieldkit.campaign.tasks.simulate_on`),
-    so both write the same bytes."""
-    p = _resolve(plan)
+    :func:`fieldkit.campaign.simulate.simulate_on` (the stage :func:`simulate_campaign` runs) and
+    the fleets, so both write the same bytes."""
+    p = resolve_plan(plan)
     if seed is not None:
         if seed < 0:
             raise ParameterError(f"simulate_campaign: seed = {seed} must be >= 0")
@@ -564,9 +452,8 @@ def write_manifest(
         "speed_band_fraction": plan.speed.band_fraction,
         "runs": ordered,
     }
-    tmp = out / f".{MANIFEST}.tmp"
-    tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-    tmp.replace(out / MANIFEST)
+    text = json.dumps(manifest, indent=1, sort_keys=True) + "\n"
+    atomic_write_bytes(out / MANIFEST, text.encode("utf-8"), durable=False, mode=NEW_FILE_MODE)
     return CampaignSummary(out, plan, tuple(ordered), seconds)
 
 
@@ -643,7 +530,9 @@ class CampaignSummary:
                 ref = float(means[c].to_numpy()[list(means.index).index("passive")])
                 out[c.replace("rms_", "improvement_")] = 1.0 - means[c].to_numpy() / ref
         for j, c in enumerate(cols):
-            out[f"table6_{c}"] = [TABLE6.get(k, (np.nan,) * 3)[j] for k in out.index]
+            out[f"table6_{c}"] = [
+                TABLE6.row(k)[j] if k in TABLE6.values else np.nan for k in out.index
+            ]
         return out
 
     def __str__(self) -> str:
@@ -701,8 +590,3 @@ def sample_plan() -> CampaignPlan:
         for i, f in enumerate(p.faults)
     )
     return replace(p, campaign=replace(p.campaign, name="sample"), runs=runs, faults=faults)
-
-
-def simulate_sample(out_dir: str | Path) -> CampaignSummary:
-    """Rebuild the committed sample campaign (``python -m fieldkit.campaign sample DIR``)."""
-    return simulate_campaign(sample_plan(), out_dir, SAMPLE_SEED)

@@ -1,37 +1,12 @@
 """Oil heating over a campaign, and what the oil temperature changes in the plant.
 
-Thermal model
--------------
-The oil, tank and lines are one lumped heat capacity ``C`` [J/K] that receives a heat flow
-``P`` [W] and rejects ``G (T - T_amb)`` [W] (tank walls, cooler)::
-
-    C dT/dt = P - G (T - T_amb)   =>   T(t) = T_eq + (T_0 - T_eq) exp(-t / tau),
-    T_eq = T_amb + P / G,  tau = C / G
-
-``P`` is constant within each phase of the trial: a run (passive: pump standby and the
-struts' damping; active: plus the proportional valves throttling the pump flow), the drive
-back to the start, the 60 s rest, the pause when the controller is changed. The paper rests
-60 s after each run "to minimise the impact of hydraulic system heating"; with the plan's
-defaults (``tau`` = 1600 s) a rest takes off only part of a run's heating, so the oil still
-warms over a block of runs. All figures are assumptions stated in the plan
-(:class:`fieldkit.campaign.plan.ThermalPlan`); the schedule is computed in closed form
-before any run is simulated, so runs can be simulated in parallel.
-
-What temperature changes in the plant (reference: the preset's values hold at
-``reference_degc``)
-------------------------------------------------------------------------------------
-* Accumulator gas: the precharged gas takes the oil's temperature at the precharge
-  volume, so ``pa0 ∝ T_abs`` (ideal gas, fixed volume and mass); the gas spring of
-  Eq. (1) softens as the oil warms (``k = r F0^2 / (pa0 Va0)``).
-* Oil density: ``rho(T) = rho_ref / (1 + beta (T - T_ref))``, ``beta`` = 7e-4 1/K
-  (mineral hydraulic oil). The orifice and port losses of Eq. (1) scale with ``rho``.
-* Viscosity: ``nu(T) = nu_ref exp(-b (T - T_ref))``, ``b`` = ln(46 / 6.8) / 60 1/K
-  (ISO VG 46: 46 mm^2/s at 40 degC, 6.8 at 100 degC). Eq. (1) holds the pipe flow at a
-  fixed ``Re``; at the same flow ``Re ∝ 1/nu``, so ``Re(T) = Re_ref nu_ref / nu(T)`` and the
-  laminar pipe loss (``75 / Re``) scales with the viscosity.
-
-At 40 degC the orifice term is ~94 % of the strut's damping, so warming mostly acts through
-the density (-0.7 % damping per 10 K) and the gas (-3 % stiffness per 10 K).
+The oil, tank and lines are one lumped heat capacity C [J/K] heated at a constant P [W]
+per trial phase (run, drive back, rest, controller change) and cooled by G (T - T_amb)
+[W], so the temperature relaxes exponentially with tau = C / G [s] (:func:`relax`); the
+schedule is computed in closed form before any run (:func:`schedule`). At a temperature
+[degC], :func:`plant_at_temperature` scales the accumulator precharge (ideal gas), the oil
+density and the viscosity of Eq. (1) from the preset's reference. The model and the
+scalings: ``docs/campaign.md``.
 """
 
 from __future__ import annotations
@@ -142,7 +117,7 @@ def schedule(plan: CampaignPlan) -> list[RunSlot]:
 def plant_at_temperature(
     plant: PlantParams, temperature_degc: float, reference_degc: float = 40.0
 ) -> PlantParams:
-    """The plant with its oil and gas at ``temperature_degc`` (see the module docstring).
+    """The plant with its oil and gas at ``temperature_degc`` (scalings: ``docs/campaign.md``).
 
     Raises
     ------

@@ -2,18 +2,11 @@
 
 :func:`closed_loop_replay` drives the plant (:func:`fieldkit.sim.engine.simulate`) over a
 :class:`~fieldkit.checks.road_reconstruction.RoadReconstruction` once per controller and
-reports the predicted RMS of body, pitch and roll acceleration and the improvement rate
-over passive, beside the measured ones of the recorded runs where they are given
-(:class:`ClosedLoopReplay`). Every table states the actuator model it was simulated with
-(PAPER-NOTES: the actuator is a physical choice, never relaxed to reach a number).
-
-Window. The simulation starts at rest, so the road is faded in over ``ramp_s`` and the
-metrics leave out the first ``max(ramp_s + settle_s, edge_s)`` seconds and the last
-``edge_s`` (the reconstruction's end effects), for predicted and measured alike. The
-reconstructed road lacks what lies outside its valid band (below 0.4 Hz and above 10 Hz
-by default), so predicted and measured RMS differ by that content, the plant's parameter
-error and the sensor noise in the measured channels; the improvement rates, ratios of two
-predictions on the same road, carry less of those errors than the RMS values.
+reports the predicted RMS of body [m/s^2], pitch and roll [rad/s^2] acceleration and the
+improvement rate over the baseline, beside the measured ones where recorded runs are given
+(:class:`ClosedLoopReplay`). Every table states the actuator model it was simulated with:
+the actuator is a physical choice, never relaxed to reach a number. The metric window and
+why predicted and measured RMS differ: ``docs/checks.md``.
 """
 
 from __future__ import annotations
@@ -29,15 +22,14 @@ from fieldkit.analysis.metrics import improvement_rate
 from fieldkit.checks.road_reconstruction import RoadReconstruction
 from fieldkit.control.base import Controller
 from fieldkit.core.errors import AnalysisError, ParameterError
+from fieldkit.core.paper import PAPER_CONTROLLERS
 from fieldkit.core.run import Run
+from fieldkit.core.signals import BODY_SIGNALS
 from fieldkit.plant.params import PlantParams
-from fieldkit.sim.result import BODY_SIGNALS, SimulationResult
+from fieldkit.sim.result import SimulationResult
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
-
-DEFAULT_CONTROLLERS: tuple[str, ...] = ("passive", "bp-ts", "afsa-bp-ts")
-"""The paper's three (Table 6)."""
 
 
 @dataclass(frozen=True)
@@ -146,7 +138,7 @@ def _measured(run: Run, t0: float, t1: float) -> dict[str, float]:
 def closed_loop_replay(
     road: RoadReconstruction,
     plant: PlantParams,
-    controllers: Sequence[str | Controller] = DEFAULT_CONTROLLERS,
+    controllers: Sequence[str | Controller] = PAPER_CONTROLLERS,
     *,
     actuator: str = "valve",
     measured: Mapping[str, Run] | None = None,

@@ -1,47 +1,14 @@
 """The Kalman observer (paper §2.2.1) run offline on a recorded run.
 
-:func:`observe_run` builds the observer's measurement matrix from a :class:`~fieldkit.core.run.Run`'s
-channels, takes the logged valve command as the known force input where the run has one,
-filters the whole run and returns an :class:`~fieldkit.control.observer_result.ObserverResult`:
-corner sprung and unsprung velocities, strut deflections and their rates, body heave,
-pitch and roll rate. With a truth table (a synthetic run's true signals, as the campaign
-writes under ``truth/``) the result also holds the true outputs, so Er of Eq. (9) follows
-(:func:`er_summary`).
-
-Channels per sensor group of :class:`~fieldkit.control.observer.KalmanTuning` (the layout
-of :mod:`fieldkit.core.signals`):
-
-============== ===================================================== ===================
-group          run channels                                          unit
-============== ===================================================== ===================
-corner_acc     ``corner_acc_fl .. corner_acc_rr`` (strut tops)        m/s^2
-gyro           ``pitch_rate``, ``roll_rate``                          rad/s
-body_acc       ``body_acc``                                           m/s^2
-angular_acc    ``pitch_acc``, ``roll_acc``                            rad/s^2
-defl           ``defl_fl .. defl_rr``                                 m
-unsprung_acc   ``unsprung_acc_fl .. unsprung_acc_rr`` (not standard)  m/s^2
-============== ===================================================== ===================
-
-Known input. The observer's model takes the active force on each strut as an input. A run
-logs valve voltages, not forces, and the valve's force depends on its internal state (the
-oil it has charged, :mod:`fieldkit.plant.actuator`), so no logged force exists. By default
-the force input is zero and the active force is left to the observer's force noise
-(``KalmanTuning.force_noise_n``, 2 kN). ``force="estimate"`` estimates it from the sensors,
-independent of any actuator model: the chamber pressure gives the total strut force
-``p*A1 - F0`` and the passive strut of Eq. (1) at the measured deflection and velocity is
-subtracted (:func:`active_force_estimate`). Measured on a synthetic ``afsa-bp-ts`` valve
-run (20 s, class D, 15 km/h, 1 mm deflection noise): that estimate is 2.3 kN RMS off the
-true 0.6 kN RMS active force (the Eq. 1 damper on a differentiated noisy deflection) and
-lowers Er (unsprung 51 % -> 43 %), hence the default.
-
-Filter. Default: the steady-state filter (the observer's constant Kalman gain from the
-discrete Riccati equation, stepped by the compiled kernel), because it runs a 50 s run at
-200 Hz in milliseconds and is exactly the filter the controllers run in the loop.
-``filter="filterpy"`` runs the time-varying ``filterpy.kalman.KalmanFilter`` from
-``P0 = p0_scale * P_post``, ~0.2 ms per sample (about 2 s per 50 s run at 200 Hz): it
-converges faster from a wrong initial state, so it is better on the first seconds and the
-same once converged (``tests/analysis/test_observe.py`` measures both). The observer is
-designed at the run's own rate (``dt = 1/run.fs_hz``).
+:func:`observe_run` builds the observer's measurement matrix from a
+:class:`~fieldkit.core.run.Run`'s channels (:data:`SENSOR_CHANNELS`, per sensor group of
+:class:`~fieldkit.control.observer.KalmanTuning`), takes a known active force [N] where one
+is given (zero by default, left to the force noise; ``force="estimate"`` from the chamber
+pressures, :func:`active_force_estimate`), filters the whole run and returns an
+:class:`~fieldkit.control.observer_result.ObserverResult`. With a synthetic run's truth
+table, Er of Eq. (9) follows (:func:`er_summary`). The default filter is the steady-state
+one the controllers run in the loop; ``filter="filterpy"`` is the time-varying one. Why
+these defaults: ``docs/checks.md``.
 """
 
 from __future__ import annotations
@@ -59,10 +26,9 @@ from fieldkit.control.observer_result import OUTPUT_NAMES, ObserverResult
 from fieldkit.core import signals as sig
 from fieldkit.core.errors import AnalysisError, ParameterError
 from fieldkit.core.run import Run
+from fieldkit.core.signals import CORNERS
 from fieldkit.plant.params import PlantParams
 from fieldkit.plant.strut import strut_force
-
-CORNERS = sig.CORNERS
 
 SENSOR_CHANNELS: Mapping[str, tuple[tuple[int, str], ...]] = {
     "corner_acc": tuple((sig.Y_CORNER_ACC + i, f"corner_acc_{c}") for i, c in enumerate(CORNERS)),
@@ -160,7 +126,7 @@ def active_force_estimate(
     The chamber pressure gives the total strut force on the body, ``p*A1 - F0`` (static
     load removed); the passive strut of Eq. (1) at the measured deflection and strut
     velocity gives the passive part; the difference is what the active system adds,
-    whatever the actuator model (module docstring). None when the run has no valve
+    whatever the actuator model (``docs/checks.md``). None when the run has no valve
     commands (passive) or no pressure and strut-velocity channels to estimate it from.
     """
     if not any(f"valve_cmd_{c}" in run.data.columns for c in CORNERS):
@@ -279,11 +245,11 @@ def observe_run(
         holds the true outputs and Er (Eq. 9) can be computed.
     filter
         ``"steady-state"`` (default, compiled, the in-loop filter) or ``"filterpy"``
-        (time-varying); see the module docstring.
+        (time-varying); see ``docs/checks.md``.
     force
         Known active force [N]: an (N, 4) array, a scalar for all samples, ``"estimate"``
         (:func:`active_force_estimate`, zero when the run cannot give it), or None (zero:
-        left to the force noise; see the module docstring).
+        left to the force noise; see ``docs/checks.md``).
     gaps
         ``"error"`` or ``"interpolate"`` (bridge NaN dropouts; their count goes into
         ``meta["bridged_samples"]``).

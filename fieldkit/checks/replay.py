@@ -1,32 +1,13 @@
 """Open-loop controller replay: a run's recorded sensors through a controller, its valve
 commands against the logged ones.
 
-:func:`replay_open_loop` resamples a run's sensor channels (the measurement vector of
-:mod:`fieldkit.core.signals`) linearly to the controller's rate, steps the controller's
-compiled kernel (:func:`fieldkit.control.kernels.control_step`) over them in one compiled
-loop, and turns its force commands into valve voltages with the plant's own valve driver
-(:func:`fieldkit.plant.actuator.driver_command`, the spool lag and the charged oil of
-Eq. 6, integrated alongside at the measured strut deflection and velocity). The voltages,
-back on the run's time base, are compared with the logged ``valve_cmd_*``
-(:class:`OpenLoopReplay`): RMS error [V], correlation, share of samples within a tolerance,
-and the lag that maximises the cross-correlation.
-
-What is compared. The synthetic campaign logs the spool opening times 24 V (what
-``SimulationResult.valve_voltage_v`` holds); ``logged="spool"`` (default) compares that. A
-field logger that records the driver's command is compared with ``logged="command"``.
-
-Open loop means the controller sees the *recorded* motion, not the motion its own commands
-would have caused: on a run recorded with the same controller the two agree up to sensor
-noise, quantisation and resampling (a test); on a run recorded with another controller
-the agreement figure says how differently the two would have commanded the valves on the
-same motion.
-
-Resampling. A record slower than the controller cannot carry what lies above its Nyquist
-frequency; the shipped fuzzy controllers feed the measured accelerations straight into
-their rules, so on a 200 Hz record of a 1 kHz loop the replayed voltages differ from the
-logged ones by a share of their size (measured 10.0 % RMS, r = 0.995, against 2.0 % on a
-record at the controller's rate; tests/analysis/test_replay.py). Judge the agreement
-relative to ``rms_logged_v``, not in volts.
+:func:`replay_open_loop` resamples a run's measurement vector (:mod:`fieldkit.core.signals`)
+to the controller's rate, steps the controller's compiled kernel over it and turns its
+forces into valve voltages with the plant's valve driver
+(:func:`fieldkit.plant.actuator.driver_command`); :class:`OpenLoopReplay` compares them with
+the logged ``valve_cmd_*``: RMS error [V], correlation, share within a tolerance, lag [s].
+Open loop: the controller sees the recorded motion, not the one its commands would have
+caused. What is compared and how to read the agreement: ``docs/checks.md``.
 """
 
 from __future__ import annotations
@@ -269,7 +250,7 @@ def _controller(ctrl: Controller | str, plant: PlantParams, actuator: str) -> Co
     return get_controller(str(ctrl), actuator=actuator, plant=plant)
 
 
-def measurement_vectors(run: Run, t_ctrl_s: np.ndarray) -> tuple[np.ndarray, list[int]]:
+def _measurement_vectors(run: Run, t_ctrl_s: np.ndarray) -> tuple[np.ndarray, list[int]]:
     """The run's measurement vectors (len(t_ctrl), N_Y) linearly resampled to ``t_ctrl_s``
     [s], and the ``y`` slots the run has no channel for (left at zero)."""
     t = run.data["t"].to_numpy(dtype=np.float64)
@@ -372,7 +353,7 @@ def replay_open_loop(
     dt = 1.0 / rate
     n_ctrl = int(np.floor((t[-1] - t[0]) * rate + 1e-9)) + 1
     t_ctrl = t[0] + np.arange(n_ctrl) * dt
-    y, absent = measurement_vectors(run, t_ctrl)
+    y, absent = _measurement_vectors(run, t_ctrl)
     needed = _depends_on(ctrl, absent, y, dt)
     if needed:
         names = [Y_CHANNELS.get(j, f"y[{j}]") for j in needed]

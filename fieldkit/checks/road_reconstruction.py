@@ -1,38 +1,12 @@
 """The road under a recorded run, reconstructed two ways.
 
-(a) From the run's own sensors (:func:`reconstruct_road`): tyre model inversion per corner.
-With the strut-top acceleration ``a_s`` (``corner_acc_*``), the strut deflection ``d``
-(``defl_*``) and the total strut force on the body ``F`` (from the chamber pressure, or the
-passive Eq. (1) strut at the measured deflection and velocity), Eq. (3) and the linear
-tyre of the plant give::
-
-    z_u = z_s - d,   z_s = double integral of a_s,   a_u = a_s - d''
-    T   = m_u a_u + F                                   # Eq. (3): m_u a_u = T - F
-    T   = k_t (q - z_u) + c_t (q' - z_u')               # tyre, in contact
-    =>  Q(f) = Z_u(f) + T(f) / (k_t + j 2 pi f c_t)
-
-(the paper's tyre ``q = z_u + (m_u a_u + F)/k_t`` is the ``c_t = 0`` limit). All of it is
-computed in the frequency domain on one zero-padded FFT, each term multiplied by the same
-zero-phase high-pass ``H(f) = 1/(1 + (f_c/f)^(2 n))`` (the magnitude of an order-``n``
-Butterworth run forwards and backwards), which makes the double integration drift-free.
-``F`` is the dynamic strut force ``p*A1 - F0`` (pressure sensors: it includes whatever the
-active system adds, whatever the actuator model), else Eq. (1) at ``-d, -d'`` (exact only
-for a passive run; an active run without pressure sensors is refused).
-
-Valid band (:attr:`RoadReconstruction.band_hz`): from ``2 f_c`` (``|H| >= 0.996`` for
-``n = 4``) to ``f_lp / 1.5`` (10 Hz by default). ``H`` also carries a zero-phase low-pass
-at ``f_lp``: above ~15 Hz the deflection sensor's noise, amplified by the ``m_u d''`` term,
-swamps the road. The band holds the body modes (0.7-4.1 Hz) and the wheel hop (~8 Hz);
-validated against a synthetic run's true road in ``tests/analysis/test_road_reconstruction.py``.
-Below ``f_c`` the road is lost: at 15 km/h, 0.4 Hz is a 10 m wavelength, which moves the
-vehicle almost rigidly. Tyre
-lift-off is not modelled (the tyre is assumed in contact). The first and last
-:attr:`RoadReconstructionSettings.edge_s` seconds carry the FFT's end effects.
-
-(b) From the section (:func:`road_from_section`): when the campaign's section is known, the
-wheel inputs are the section's surface sampled along the run's distance travelled (its
-``speed`` channel integrated) from a given start position and lateral offset. Exact to the
-section's spatial resolution when start and offset are right.
+(a) :func:`reconstruct_road`, from the run's own sensors: the linear tyre of Eq. (3)
+inverted per corner (strut-top acceleration, deflection and strut force), in the frequency
+domain on one FFT with a zero-phase band-pass, valid over
+:attr:`RoadReconstruction.band_hz` (0.4-10 Hz by default).
+(b) :func:`road_from_section`, from the campaign's section: its surface sampled along the
+run's distance travelled. Road heights in m. The inversion, the valid band and what lies
+outside it: ``docs/checks.md``.
 """
 
 from __future__ import annotations
@@ -324,7 +298,7 @@ def reconstruct_road(
     run: Run, plant: PlantParams, settings: RoadReconstructionSettings | None = None
 ) -> RoadReconstruction:
     """Method (a): the road from the run's strut-top accelerations, deflections and strut
-    forces by inverting the tyre (module docstring).
+    forces by inverting the tyre (``docs/checks.md``).
 
     Parameters
     ----------

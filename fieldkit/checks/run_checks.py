@@ -1,19 +1,9 @@
-"""Checks over every run of a campaign: the Kalman observer, open-loop controller replay,
-and the closed-loop prediction over the road reconstructed under the best passive run.
+"""Checks over every run of a campaign: the Kalman observer (Er of Eq. 9 where the campaign
+holds truth), open-loop controller replay, and the closed-loop prediction over the road
+reconstructed under the best passive run, one table each (:class:`RunChecks`).
 
-These answer "can I trust the recording and the controller build?" beside the field
-tables:
-
-* **Observer** (§2.2.1): the steady-state Kalman observer on each usable run; where the
-  campaign holds ground truth (a synthetic campaign's ``truth/``), the tracking index Er of
-  Eq. (9) for sprung and unsprung velocity.
-* **Open-loop replay**: each active run's recorded sensor streams fed through the
-  controller it was logged with, compared with its logged valve commands.
-* **Closed-loop replay**: the road under the best-matched passive run reconstructed from
-  its strut pressures, deflections and accelerations, every controller replayed over it
-  through the plant, the predicted improvement beside the measured one.
-
-One bad run never stops the table: its row holds the error message instead.
+One bad run never stops a table: its row holds the error message instead. What each check
+answers: ``docs/checks.md``.
 """
 
 from __future__ import annotations
@@ -27,12 +17,14 @@ from typing import TYPE_CHECKING
 import pandas as pd
 
 from fieldkit.core.errors import FieldkitError
+from fieldkit.core.executor import map_runs
+from fieldkit.plant.params import get_preset
+from fieldkit.store.runstore import RunStore, worker_store
 
 if TYPE_CHECKING:
     from fieldkit.core.executor import Executor
     from fieldkit.core.run import Run
     from fieldkit.plant.params import PlantParams
-    from fieldkit.store import RunStore
 
 ACTIVE = ("bp-ts", "afsa-bp-ts")
 """Controllers whose logged commands are replayed (the campaign's active ones)."""
@@ -51,7 +43,7 @@ class RunChecks:
     """Predicted against measured improvement over the reconstructed road."""
 
 
-def truth_files(campaign_dir: Path | None) -> dict[str, Path]:
+def _truth_files(campaign_dir: Path | None) -> dict[str, Path]:
     """Run id -> truth Parquet of a synthetic campaign (empty for field data)."""
     if campaign_dir is None:
         return {}
@@ -105,20 +97,6 @@ def replay_row(run: Run, plant: PlantParams, actuator: str) -> dict[str, object]
     return row
 
 
-def observer_table(
-    runs: Sequence[Run], plant: PlantParams, truth: Mapping[str, Path] | None = None
-) -> pd.DataFrame:
-    """The observer on every run (see the module docstring)."""
-    return pd.DataFrame([observer_row(r, plant, (truth or {}).get(r.meta.run_id)) for r in runs])
-
-
-def replay_table(runs: Sequence[Run], plant: PlantParams, actuator: str) -> pd.DataFrame:
-    """Open-loop replay of every active run through the controller it logged."""
-    return pd.DataFrame(
-        [replay_row(r, plant, actuator) for r in runs if r.meta.controller in ACTIVE]
-    )
-
-
 def closed_loop_table(
     passive_run: Run,
     measured: Mapping[str, Run],
@@ -134,6 +112,67 @@ def closed_loop_table(
         road, plant, tuple(measured), actuator=actuator, measured=dict(measured)
     )
     return replay.to_pandas()
+
+
+@dataclass(frozen=True)
+class CheckItem:
+    """One per-run check: a run (held, or read from the
+    store at ``store_root`` by ``run_id``), which check (``"observer"`` or ``"replay"``),
+    the plant preset, the actuator and the truth file."""
+
+    store_root: str | None
+    run_id: str
+    check: str
+    plant_preset: str = "paper"
+    actuator: str = "valve"
+    truth: str | None = None
+    run: Run | None = None
+    """The run itself when it comes from no store (None: read it from the store)."""
+
+    def __str__(self) -> str:
+        return f"{self.check} check of run {self.run_id}"
+
+
+def check_task(item: CheckItem) -> dict[str, object]:
+    """Run one check (:func:`observer_row` or
+    :func:`replay_row`) on a run."""
+    run = item.run if item.run is not None else worker_store(str(item.store_root)).get(item.run_id)
+    plant = get_preset(item.plant_preset)
+    if item.check == "observer":
+        return observer_row(run, plant, Path(item.truth) if item.truth else None)
+    return replay_row(run, plant, item.actuator)
+
+
+def checks_on(
+    executor: Executor | None,
+    source: RunStore | Sequence[Run],
+    observer_ids: Sequence[str],
+    replay_ids: Sequence[str],
+    *,
+    plant_preset: str = "paper",
+    actuator: str = "valve",
+    truth: dict[str, str] | None = None,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The report's observer and open-loop replay checks, one task per run, in run order:
+    the observer table and the replay table of :func:`run_checks`.
+
+    ``source`` is the store each task reads its run from (the workers must reach its
+    path), or the runs themselves, handed to the tasks.
+    """
+    if isinstance(source, RunStore):
+        root: str | None = str(source.root.absolute())
+        held: dict[str, Run] = {}
+    else:
+        root, held = None, {r.meta.run_id: r for r in source}
+
+    def item(run_id: str, check: str, truth_file: str | None) -> CheckItem:
+        return CheckItem(root, run_id, check, plant_preset, actuator, truth_file, held.get(run_id))
+
+    items = [item(r, "observer", (truth or {}).get(r)) for r in observer_ids]
+    items += [item(r, "replay", None) for r in replay_ids]
+    rows = map_runs(executor, check_task, items)
+    n = len(observer_ids)
+    return pd.DataFrame(rows[:n]), pd.DataFrame(rows[n:])
 
 
 def run_checks(
@@ -160,31 +199,26 @@ def run_checks(
         The sprayer's actuator model (the campaign plan states it).
     campaign_dir
         Campaign directory; its ``manifest.json`` points at truth files when synthetic.
-    executor, store
-        With both: the per-run observer and replay checks run as one task per run on the
-        executor (a process pool or a Dask cluster, :mod:`fieldkit.cluster`), each task
-        reading its run from the store; the tables are the same as the local ones.
+    executor
+        Where the per-run observer and replay checks run, one task per run
+        (:func:`checks_on`; None: this process); the tables do not
+        depend on it.
+    store
+        The store ``runs`` come from, which each task then reads its run from (the workers
+        must reach its path); None hands the runs themselves to the tasks.
     """
-    from fieldkit.plant.params import get_preset
-
     plant = get_preset(plant_preset)
     usable = [r for r in runs if r.usable]
-    truth = truth_files(campaign_dir)
-    if executor is not None and store is not None:
-        from fieldkit.checks.tasks import checks_on
-
-        observer, replay = checks_on(
-            executor,
-            store,
-            [r.meta.run_id for r in usable],
-            [r.meta.run_id for r in usable if r.meta.controller in ACTIVE],
-            plant_preset=plant_preset,
-            actuator=actuator,
-            truth={k: str(v) for k, v in truth.items()},
-        )
-    else:
-        observer = observer_table(usable, plant, truth)
-        replay = replay_table(usable, plant, actuator)
+    truth = _truth_files(campaign_dir)
+    observer, replay = checks_on(
+        executor,
+        store if store is not None else usable,
+        [r.meta.run_id for r in usable],
+        [r.meta.run_id for r in usable if r.meta.controller in ACTIVE],
+        plant_preset=plant_preset,
+        actuator=actuator,
+        truth={k: str(v) for k, v in truth.items()},
+    )
     by_id = {r.meta.run_id: r for r in runs}
     best = {c: by_id[i] for c, i in selected.items() if i in by_id}
     if "passive" in best:

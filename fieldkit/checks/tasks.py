@@ -1,45 +1,35 @@
-"""The per-run tasks and the stages built from them, on any :class:`~.executor.Executor`.
+"""The per-run tasks of the checks and the stages built from them, on any
+:class:`~fieldkit.core.executor.Executor`.
 
-Each task is a module-level function of one picklable argument, pure given it: the same
-argument gives the same result and writes the same bytes, on whatever worker it runs, so
-that a task whose worker died can be re-run (see :mod:`fieldkit.core.executor`).
+* :func:`metrics_on`: one task per stored run, its RMS and ISO 2631-1 values (records
+  returned, nothing written);
+* :func:`observe_on`: one task per stored run, the Kalman observer's summary;
+* :func:`~fieldkit.checks.run_checks.checks_on` (beside the checks it runs): one task per
+  run, the observer or replay row of a report.
 
-========================  ===================================  ===========================
-stage                     task (one item)                      writes
-========================  ===================================  ===========================
-:func:`simulate_on`       one run of a campaign plan           its recording and truth file
-:func:`ingest_on`         one recording                        its run in the store
-:func:`metrics_on`        one stored run: RMS and ISO 2631-1   nothing (records returned)
-:func:`observe_on`        one stored run: Kalman observer      nothing (summary returned)
-========================  ===================================  ===========================
-
-Deterministic output. Results come back in item order and everything written from them
-(the campaign's ``manifest.json``, the metrics table) is written by the caller in that
-order. Store writes happen in the workers, one run per task; a run's Parquet file depends
-only on its recording, and its catalog row only on the recording and the fieldkit version
-(plus ``ingested_at``, the wall-clock time of the write, and the SQLite row order, which
-:func:`fieldkit.store.fingerprint.store_fingerprint` leaves out).
-
-Workers reach the store and the recordings by path: on a cluster of several machines they
-must see the same file system at the same paths.
+Each task is a module-level function of one picklable argument, pure given it (the same
+argument gives the same result on whatever worker it runs), and results come back in item
+order. The other stages' tasks are :func:`fieldkit.campaign.simulate.simulate_on` and
+:func:`fieldkit.ingest.batch.ingest_on`; the rules every task follows (and why a store
+written by them is the same whatever the executor) are in ``docs/ingest.md``. Workers
+reach the store by path: on a cluster of several machines they must see the same file
+system at the same paths.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from fieldkit.core.executor import Executor, map_runs
 
 if TYPE_CHECKING:  # the stages' own modules are imported where used: importing
-    # fieldkit.cluster stays light (pool and Dask workers start fast)
+    # this module stays light (pool and Dask workers start fast)
     import pandas as pd
 
-    from fieldkit.store.runstore import RunStore
 
-from fieldkit.store.runstore import worker_store
+from fieldkit.store.runstore import RunStore, worker_store
 
 
 # --- metrics -----------------------------------------------------------------------------
@@ -156,54 +146,3 @@ def observe_on(
     records = map_runs(executor, observe_task, [RunItem(root, r, preset) for r in ids])
     frame = pd.DataFrame.from_records(records)
     return frame.set_index("run_id") if len(frame) else frame
-
-
-# --- observer and replay checks of a report -----------------------------------------------
-@dataclass(frozen=True)
-class CheckItem:
-    """One per-run check of :mod:`fieldkit.checks.run_checks`: a stored run, which check
-    (``"observer"`` or ``"replay"``), the plant preset, the actuator and the truth file."""
-
-    store_root: str
-    run_id: str
-    check: str
-    plant_preset: str = "paper"
-    actuator: str = "valve"
-    truth: str | None = None
-
-
-def check_task(item: CheckItem) -> dict[str, object]:
-    """Run one check (:func:`fieldkit.checks.run_checks.observer_row` or
-    :func:`~fieldkit.checks.run_checks.replay_row`) on a stored run."""
-    from fieldkit.checks.run_checks import observer_row, replay_row
-    from fieldkit.plant.params import get_preset
-
-    run = worker_store(item.store_root).get(item.run_id)
-    plant = get_preset(item.plant_preset)
-    if item.check == "observer":
-        return observer_row(run, plant, Path(item.truth) if item.truth else None)
-    return replay_row(run, plant, item.actuator)
-
-
-def checks_on(
-    executor: Executor | None,
-    store: RunStore,
-    observer_ids: Sequence[str],
-    replay_ids: Sequence[str],
-    *,
-    plant_preset: str = "paper",
-    actuator: str = "valve",
-    truth: dict[str, str] | None = None,
-) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The report's observer and open-loop replay checks, one task per run, in run order:
-    the observer table and the replay table of :func:`fieldkit.checks.run_checks`."""
-    import pandas as pd
-
-    root = str(store.root.absolute())
-    items = [
-        CheckItem(root, r, "observer", plant_preset, actuator, (truth or {}).get(r))
-        for r in observer_ids
-    ] + [CheckItem(root, r, "replay", plant_preset, actuator) for r in replay_ids]
-    rows = map_runs(executor, check_task, items)
-    n = len(observer_ids)
-    return pd.DataFrame(rows[:n]), pd.DataFrame(rows[n:])

@@ -1,21 +1,11 @@
 """The fuzzy neural network of Eq. (13) (Fig. 6) that outputs the expansion factors.
 
-Five layers: input ``x = [a_b, v_b]`` (normalised acceleration and velocity, universe
-units, see :mod:`fieldkit.control.fuzzy`); fuzzification by 7 Gaussian sets per input
-(``b_ij``); 49 rule nodes (``c_j``, product of one membership from each input); normalisation
-(``d_j = c_j / sum c``); output ``e_o = sum_j w_oj d_j`` for ``o = 1, 2`` (``alpha_1``,
-``alpha_2``).
-
-Misprint: Eq. (13) prints ``b_ij = exp((x_i - c_ij)^2 / sigma_ij^2)``, which grows without
-bound away from the centre; the Gaussian membership the text names is
-``exp(-(x_i - c_ij)^2 / sigma_ij^2)``, used here.
-
-Parameters (126 in all) are kept as one flat vector so that every optimiser (AFSA, PSO,
-BP) works on the same thing: ``[c (2x7), sigma (2x7), w (2x49)]`` row-major.
-:func:`loss_and_grad` gives the cost of Eq. (15) and its analytic gradient (Eq. 16's
-``dE/dc_ij``, ``dE/dsigma_ij``, ``dE/dw_ij``), checked against finite differences in the
-tests.
-"""
+Input ``x = [a_b, v_b]`` (normalised, universe units), 7 Gaussian sets per input, 49 rule
+nodes, normalisation, two outputs ``alpha_1, alpha_2``. The 126 parameters are one flat
+vector ``[c (2x7), sigma (2x7), w (2x49)]`` row-major, the same for every optimiser;
+:func:`loss_and_grad` gives the cost of Eq. (15) and its analytic gradient (Eq. 16). The
+membership is ``exp(-(x - c)^2 / sigma^2)``: Eq. (13) misprints the sign
+(``docs/control.md``, "The FNN")."""
 
 from __future__ import annotations
 

@@ -1,47 +1,12 @@
 """Takagi-Sugeno fuzzy inference with a fixed or a variable universe (Eqs. 10-11).
 
-The controller of §2.2.2 has two inputs (sprung acceleration and its velocity estimate),
-the initial universe ``(-E, E) = (-5, 5)`` and seven fuzzy sets NB, NM, NS, ZO, PS, PM, PB
-per input, i.e. 49 rules. This module holds the inference itself, as numba-compiled scalar
-functions that the closed-loop kernel calls, plus the Python objects that describe a rule
-base. The controller class that runs it on the sprayer is in
-:mod:`fieldkit.control.fuzzy_controller`.
-
-Readings chosen where the paper is silent (PAPER-NOTES, "What the paper leaves
-unpublished"):
-
-* **Membership functions** of the controller are triangles at the seven evenly spaced
-  centres ``-E, -2E/3, ..., E`` with shoulders beyond ``±E``; they form a partition of
-  unity, so the T-S weights ``beta_bar_i`` of Eq. (11) sum to one and only four rules fire
-  at any instant (cheap in the loop). (The FNN of Eq. (13) uses Gaussians; that is its own
-  layer, :mod:`fieldkit.control.fnn`.)
-* **Normalised inputs.** A physical input ``x`` [m/s^2 or m/s] enters as
-  ``x_n = E * x / x_scale``, clipped to ``[-E, E]``; ``x_scale`` is the physical value at
-  the universe edge (a tuned controller parameter).
-* **Variable universe (Eq. 10).** The universe of input ``i`` is
-  ``[-alpha_i E, alpha_i E]``; evaluating the fixed sets on that contracted universe is the
-  same as evaluating them at ``x_n / alpha_i``. With ``alpha = 1`` this is exactly the
-  fixed universe (tested). The classic expansion factor is
-  ``alpha(x) = (|x_n| / E) ** tau + eps`` (Li Hongxing), ``0 < tau < 1``, ``eps > 0``
-  small.
-* **Output universe.** ``Y = [-beta C, beta C]`` with ``C = 5``. The output expansion
-  factor is read as ``beta = sqrt(alpha_1 alpha_2)``: it shrinks the output universe
-  together with the inputs, so the small-signal gain of the variable-universe controller
-  stays finite (with ``beta = 1`` a contracted universe would turn the controller into a
-  relay near zero). The output in ``[-C, C]`` is a normalised *force* command: it is
-  multiplied by ``force_scale / C`` [N]; the actuator model of the plant turns the force
-  into valve voltage through its static gain (Eq. 7) and limits it. The paper speaks of the
-  voltage directly; with a static valve gain the two are the same map up to that gain, and
-  the force form keeps every controller on the engine's one interface (commanded force).
-* **Consequents (Eq. 11).** Rule ``r = 7 i + j`` (``i`` the acceleration set, ``j`` the
-  velocity set) has the first-order consequent
-  ``g_r = a_r0 + a_r1 u_1 + a_r2 u_2`` in universe units, ``u_k = x_nk / alpha_k``. The
-  paper does not publish ``a_ij``; :class:`RuleBase` builds them from four numbers: the
-  local gains grow away from ZO, ``a_r1 = -k_acc (1 + s_acc |p_i| / E)``,
-  ``a_r2 = -k_vel (1 + s_vel |q_j| / E)`` and ``a_r0 = 0``, with ``p_i, q_j`` the set
-  centres. The force opposes both body acceleration and body velocity (an inertial plus a
-  skyhook term whose gains stiffen for large motion), and the surface is odd-symmetric.
-"""
+Two inputs (a body acceleration and its velocity estimate, normalised to the universe
+``(-E, E) = (-5, 5)``), seven triangular sets per input, 49 first-order rules, the output
+universe ``(-beta C, beta C)`` with ``beta = sqrt(alpha_1 alpha_2)``. The inference is
+numba-compiled for the closed-loop kernel; :class:`RuleBase` and :class:`ClassicAlpha`
+describe a rule base and the classic expansion factor. The controller that runs it on the
+sprayer is :mod:`fieldkit.control.fuzzy_controller`. Readings where the paper is silent:
+``docs/control.md`` ("T-S fuzzy inference")."""
 
 from __future__ import annotations
 
@@ -190,7 +155,9 @@ def ts_infer_reference(
 
 @dataclass(frozen=True)
 class RuleBase:
-    """The 49 first-order T-S consequents, built from four shape numbers (see module doc).
+    """The 49 first-order T-S consequents, built from four shape numbers: rule ``7 i + j``
+    has ``a_r1 = -k_acc (1 + s_acc |p_i| / E)``, ``a_r2 = -k_vel (1 + s_vel |q_j| / E)``,
+    ``a_r0 = 0`` (``p_i``, ``q_j`` the set centres).
 
     Attributes
     ----------

@@ -1,63 +1,11 @@
-"""The variable-universe T-S fuzzy controller on the sprayer, fixed / classic / FNN universe.
+"""The T-S fuzzy controller on the sprayer: fixed, classic variable or FNN-driven universe.
 
-One controller class, :class:`FuzzyController`, covers the paper's three fuzzy variants:
-
-* ``universe="fixed"``: T-S fuzzy control on the fixed universe (``alpha = beta = 1``);
-* ``universe="classic"``: variable universe with ``alpha(x) = (|x|/E)^tau + eps``;
-* ``universe="fnn"``: variable universe whose ``alpha_1, alpha_2`` come from the FNN of
-  Eq. (13) (BP&T-S or AFSA-BP&T-S, depending on how the network was trained).
-
-In every case ``beta = sqrt(alpha_1 alpha_2)`` (see :mod:`fieldkit.control.fuzzy`).
-
-Allocation (PAPER-NOTES, "Readings to choose"). Two are implemented:
-
-* ``allocation="body"`` (default): three fuzzy channels on the body modes, heave (body
-  acceleration at the centre of mass + observer heave velocity), pitch (pitch acceleration +
-  observer pitch rate) and roll (roll acceleration + observer roll rate). Each channel
-  outputs a generalised force [N] or moment [N m]; the four corner forces are the
-  least-norm split ``f = B^T (B B^T)^-1 [F, M_pitch, M_roll]`` with ``B`` the corner
-  geometry of Eq. (5). Why the default: the cost J of Eq. (12) weighs the three body
-  accelerations, whose modes sit at very different frequencies (roll ~0.7 Hz, heave
-  ~2.8 Hz, pitch ~4.1 Hz); separate channels get separate scales, whereas four identical
-  corner controllers see a mixture of the three modes and must compromise between them.
-  Measured in :mod:`fieldkit.studies.tables` (``allocation_study``).
-* ``allocation="corner"``: four identical corner controllers, each fed by its strut-top
-  sprung acceleration and the observer's corner sprung velocity (the paper's literal
-  "sprung mass acceleration + velocity estimate" per strut).
-
-Passive-damper compensation. The paper's T-S controller sees only acceleration and
-velocity, which cannot undo the nearly locked passive strut (damping ratio ~1.7, see
-PAPER-NOTES "What an active actuator can do"): any force the body feels through that
-damper stays. The controller therefore adds ``+gamma * c_eq * defl_rate`` per corner
-(``defl_rate`` from the observer, ``c_eq`` the strut's linear-equivalent damping
-[N s/m]): ``gamma = 0`` is the paper's literal controller, ``gamma = 1`` cancels the
-linearised damper. ``gamma`` is tuned with the fuzzy gains, never on the evaluation roads.
-A cancellation of the strut's own quadratic law (``c2 v|v|``, Eq. 1) was tried and
-rejected: sampled at the control rate and fed by the linear observer's rate estimate it
-destabilises the wheel hop once its local slope ``2 c2 |v|`` exceeds about twice ``c_eq``
-(any strut rate above ~0.2 m/s), and a knee that holds the slope there is no better than
-the linear law. The linear law leaves the quadratic residual of the damper, about 40 % of
-its RMS force for a Gaussian strut rate, which bounds what the body channels can isolate.
-
-Full-state consequent (``state_gain``, optional). The paper's channels see two inputs each,
-the body acceleration and its velocity estimate. On the ideal actuator that information
-bounds them well short of the full-state LQR peer (J of Eq. 12 0.584 against 0.118 on
-Table 4's roads; ``fieldkit study limits`` shows why: the wheel, warp and road states are
-out of their reach). The full-state structure gives every rule the same extra consequent
-term, the LQR peer's ``-K x_hat`` on the same observer; since the rule weights sum to one
-(Eq. 11) a rule-independent term adds outside the inference, so the controller is
-
-    f = S [F_heave, M_pitch, M_roll](fuzzy channels) + gamma c_eq defl_rate - K x_hat.
-
-With silent channels it *is* the LQR peer (tested to 1e-12); the tuning then shapes the
-fuzzy channels on top of it, and the variable universe and the FNN act on those channels.
-Which structure ships is decided by the training J
-(:mod:`fieldkit.sim.tuning.defaults`); the paper's two-input form stays available
-as ``afsa-bp-ts-2in``.
-
+:class:`FuzzyController` covers the paper's three fuzzy variants (``universe="fixed"``,
+``"classic"``, ``"fnn"``, the last driven by the FNN of Eq. 13) with a Kalman observer,
+body-mode or corner allocation, a passive-damper compensation ``gamma`` and an optional
+full-state consequent (``state_gain``, the LQR peer's ``-K x_hat`` added to every rule).
 The compiled step is :func:`fieldkit.control.fuzzy_kernel.fuzzy_step` (parameter layout
-there); the kernel state is the observer's slice and a tick counter.
-"""
+there). Why each choice: ``docs/control.md`` ("The fuzzy controller on the sprayer")."""
 
 from __future__ import annotations
 
@@ -150,7 +98,8 @@ class FuzzyController(Controller):
     fnn_theta
         Flat FNN parameter vector (126, used when ``universe="fnn"``).
     allocation
-        ``"body"`` or ``"corner"`` (see the module docstring).
+        ``"body"`` (three body-mode channels, least-norm split to the corners) or
+        ``"corner"`` (four identical corner controllers).
     gamma
         Passive-damper compensation fraction, dimensionless (0 = the literal controller).
     label
@@ -164,7 +113,7 @@ class FuzzyController(Controller):
     state_gain
         Optional full-state term of the consequents, shape (4, n) with ``n`` the observer's
         state count [N per state unit]: every corner command gets ``-state_gain @ x_hat``
-        (see "Full-state consequent" in the module docstring). None: the paper's two-input
+        (``docs/control.md``, "Full-state consequent"). None: the paper's two-input
         controller.
     """
 
@@ -210,7 +159,7 @@ class FuzzyController(Controller):
             raise ParameterError(f"gamma = {self.gamma!r} must lie in [0, 1.5]")
         if not np.isfinite(self.c_eq_nspm) or self.c_eq_nspm < 0.0:
             raise ParameterError(f"c_eq_nspm = {self.c_eq_nspm!r} must be finite and >= 0")
-        # re-packed: model files of earlier versions carry a shorter observer layout
+        # re-packed: a model file may carry the observer layout without the fused recursion
         object.__setattr__(self, "observer", repack(np.asarray(self.observer, dtype=float)))
         if self.state_gain is not None:
             k = np.asarray(self.state_gain, dtype=float)

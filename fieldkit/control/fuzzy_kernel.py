@@ -64,7 +64,8 @@ P_CONS = 40  # 49 x 3 consequents
 P_FNN = P_CONS + 3 * N_RULES  # 126 FNN parameters
 P_STATE_K = P_FNN + FNN_N_PARAMS  # index of the (4, n) state gain after the observer (0: none)
 P_OBS = P_STATE_K + 1  # observer parameter vector (then the state gain, when there is one)
-"""Offsets into the packed parameter vector of :class:`FuzzyController`."""
+"""Offsets into the packed parameter vector of
+:class:`fieldkit.control.fuzzy_controller.FuzzyController`."""
 
 
 def force_split(a_m: float, b_m: float, track_m: float) -> np.ndarray:
@@ -125,7 +126,8 @@ def _channel(
 def fuzzy_step(
     p: np.ndarray, s: np.ndarray, y: np.ndarray, dt: float, u: np.ndarray, d: np.ndarray
 ) -> None:
-    """One control tick of :class:`FuzzyController` (kernel contract of ``kernels.py``)."""
+    """One control tick of :class:`fieldkit.control.fuzzy_controller.FuzzyController`
+    (kernel contract of :mod:`fieldkit.control.kernels`)."""
     obs = p[P_OBS:]
     observer_step(obs, s, 0, y)
     alloc = int(p[P_ALLOC])

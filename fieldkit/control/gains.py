@@ -1,6 +1,7 @@
 """The linear peers' shipped gains: skyhook and LQR with the gains, observer and force limit
-that ``fieldkit train --linear`` found (:mod:`fieldkit.sim.tuning.linear`), read from
-``fieldkit/data/controllers/linear_gains.json``."""
+that ``fieldkit train --linear`` found (:mod:`fieldkit.sim.tuning.linear`),
+read from ``fieldkit/data/controllers/linear_gains.json``; and the peers' own force limit
+(``docs/sim.md``, "Force limit")."""
 
 from __future__ import annotations
 
@@ -14,20 +15,20 @@ from fieldkit.core.errors import ControllerError, unknown_name
 from fieldkit.plant.params import PlantParams
 
 IDEAL_LIMIT_FACTOR = 4.0
-"""Own command limit of the ideal-actuator peers, in multiples of ``Ps*A2`` (module doc)."""
+"""Own command limit of the ideal-actuator peers, in multiples of ``Ps*A2`` [-]."""
 
 
-def force_limit(plant: Any, actuator: str) -> float:
+def force_limit(plant: PlantParams, actuator: str) -> float:
     """Own saturation of the tuned peers [N]: ``IDEAL_LIMIT_FACTOR * Ps*A2`` for the ideal
-    actuator (a start-up guard, see the module docstring; the actuator itself is
+    actuator (a start-up guard, ``docs/sim.md`` "Force limit"; the actuator itself is
     unlimited), the cylinder capacity ``Ps*A2`` for the valve."""
     cap = float(plant.actuator.max_force_n)
     return IDEAL_LIMIT_FACTOR * cap if actuator == "ideal" else cap
 
 
 GAINS_FILE = "linear_gains.json"
-"""Shipped gains, in ``fieldkit/data/controllers/``, written by ``python -m
-fieldkit.sim.tuning.linear`` (:func:`build_gains`): per actuator and controller the
+"""Shipped gains, in ``fieldkit/data/controllers/``, written by ``fieldkit train --linear``
+(:func:`fieldkit.sim.tuning.linear.build_gains`): per actuator and controller the
 parameters, the training J, the passive J and the training roads. Rerun it after the plant
 preset or the actuator model changes."""
 
@@ -47,7 +48,7 @@ def shipped_gains() -> dict[str, Any]:
     except (OSError, json.JSONDecodeError) as err:
         raise ControllerError(
             f"cannot read the shipped linear gains {str(path)!r} ({err}); rebuild them with "
-            "`python -m fieldkit.sim.tuning.linear`"
+            "`fieldkit train --linear`"
         ) from err
     return doc
 
@@ -65,7 +66,7 @@ def _tuned(name: str, actuator: str) -> tuple[dict[str, float], KalmanTuning]:
         raise unknown_name("actuator model", actuator, list(table))
     entry = table[actuator][name]
     params = {k: float(v) for k, v in entry["params"].items()}
-    obs = entry.get("observer")  # files before it carried none: the default observer
+    obs = entry.get("observer")  # an entry without one runs the default observer
     tuning = KalmanTuning(**{**obs, "sensors": tuple(obs["sensors"])}) if obs else KalmanTuning()
     return params, tuning
 

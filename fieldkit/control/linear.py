@@ -1,34 +1,10 @@
 """The linear peers of the paper's controller: body-mode skyhook (Karnopp) and LQR.
 
 Both run on the Kalman observer's estimate (:mod:`fieldkit.control.observer`), stepped
-inside their compiled kernels, and command four active forces FL..RR [N]. The plant's
-actuator model (``"ideal"`` or ``"valve"``) decides what is delivered; each controller may
-also saturate its own command at ``f_max_n`` per corner.
-
-Skyhook (Karnopp et al., the paper's ref. [8]), body-mode form::
-
-    [F, M_p, M_r] = -[c_sky * z_b', c_pitch * phi', c_roll * theta']      (estimated rates)
-    f_i = W_i . [F, M_p, M_r] + c_cancel * defl_rate_i
-
-``W`` is the minimum-norm split of a heave force and pitch/roll moments onto the four
-corners (pseudo-inverse of Eq. 2's force map). ``c_cancel`` [N s/m] pushes with the
-estimated strut motion, cancelling part of the passive damper; PAPER-NOTES explains why a
-skyhook added in parallel to the almost locked strut (zeta ~ 1.7) barely helps without it.
-
-LQR: state feedback ``u = -K x_hat`` on the observer's road-augmented model (18 states:
-body, wheels, their rates and the four road heights), ``K`` from
-``scipy.linalg.solve_continuous_are`` for the cost (an LQ surrogate of J of Eq. 12, whose
-three RMS terms are weighted equally in their SI units)::
-
-    J_lq = int  w_b zb''^2 + w_p phi''^2 + w_r theta''^2
-              + q_defl |defl|^2 + q_tyre |zu - q|^2 + r_force |u|^2  dt
-
-The accelerations depend on ``u`` directly, so the cost has the cross term ``N``. The
-continuous gain is applied at the control rate (1 kHz, 30x the fastest plant mode): the
-sampling loss is negligible. The road states are uncontrollable but stable (Eq. 8's pole),
-so the Riccati equation is solvable; the gain on them is a feed-forward of the estimated
-road.
-"""
+inside their compiled kernels (:mod:`fieldkit.control.linear_kernel`), and command four
+active forces FL..RR [N]; each may saturate its own command at ``f_max_n`` per corner. The
+skyhook law, the LQ surrogate of J (Eq. 12) and why the skyhook carries a damper
+compensation: ``docs/control.md`` ("The linear peers")."""
 
 from __future__ import annotations
 
@@ -45,6 +21,7 @@ from fieldkit.control.base import Controller
 from fieldkit.control.kernels import KIND_LQR, KIND_SKYHOOK
 from fieldkit.control.observer import KalmanTuning, ObserverModel, discretise, pack_discrete
 from fieldkit.core.errors import ControllerError, ParameterError
+from fieldkit.plant.params import PlantParams
 
 
 def allocation_matrix(corner_x_m: np.ndarray, corner_y_m: np.ndarray) -> np.ndarray:
@@ -68,7 +45,7 @@ class _ObserverBased(Controller):
     """Shared parts: the observer design and the kernel state."""
 
     def __init__(
-        self, plant: Any, tuning: KalmanTuning | None, rate_hz: float, f_max_n: float
+        self, plant: PlantParams, tuning: KalmanTuning | None, rate_hz: float, f_max_n: float
     ) -> None:
         if not (math.isfinite(rate_hz) and rate_hz > 0.0):
             raise ParameterError(f"{type(self).__name__}: rate_hz = {rate_hz!r} must be > 0")
@@ -128,7 +105,7 @@ class Skyhook(_ObserverBased):
 
     def __init__(
         self,
-        plant: Any,
+        plant: PlantParams,
         c_sky_nspm: float = 60e3,
         c_pitch_nmsprad: float = 300e3,
         c_roll_nmsprad: float = 100e3,
@@ -185,7 +162,7 @@ class Skyhook(_ObserverBased):
 
 @dataclass(frozen=True)
 class LqrWeights:
-    """Weights of the LQR cost (see the module docstring).
+    """Weights of the LQR cost, the LQ surrogate of J (``docs/control.md``, "The linear peers").
 
     Attributes
     ----------
@@ -286,7 +263,7 @@ class Lqr(_ObserverBased):
 
     def __init__(
         self,
-        plant: Any,
+        plant: PlantParams,
         weights: LqrWeights | None = None,
         *,
         f_max_n: float = math.inf,

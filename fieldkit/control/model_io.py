@@ -23,9 +23,7 @@ stay version 1. This fieldkit reads both.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -34,12 +32,13 @@ import numpy as np
 from fieldkit._version import __version__
 from fieldkit.control.fuzzy import ClassicAlpha, RuleBase
 from fieldkit.control.fuzzy_controller import ChannelScales, FuzzyController
+from fieldkit.core.atomic import NEW_FILE_MODE, atomic_write_bytes
 from fieldkit.core.errors import ControllerError, FieldkitError
 
 FORMAT = "fieldkit-controller"
 FORMAT_VERSION = 2
 """Newest file version written (only when the controller has a state gain)."""
-READABLE_VERSIONS: tuple[int, ...] = (1, 2)
+_READABLE_VERSIONS: tuple[int, ...] = (1, 2)
 
 
 def controller_to_dict(
@@ -64,10 +63,10 @@ def controller_from_dict(doc: dict[str, Any], source: str = "<dict>") -> FuzzyCo
         raise ControllerError(
             f"{source}: not a fieldkit controller file (format {doc.get('format')!r})"
         )
-    if doc.get("format_version") not in READABLE_VERSIONS:
+    if doc.get("format_version") not in _READABLE_VERSIONS:
         raise ControllerError(
             f"{source}: controller file version {doc.get('format_version')!r} is not supported "
-            f"(this fieldkit reads versions {', '.join(map(str, READABLE_VERSIONS))}); retrain "
+            f"(this fieldkit reads versions {', '.join(map(str, _READABLE_VERSIONS))}); retrain "
             "with this version"
         )
     try:
@@ -102,14 +101,10 @@ def save(
     """Write ``controller`` (and its provenance) to ``path`` as JSON; returns the path."""
     path = Path(path)
     doc = controller_to_dict(controller, provenance)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
-        os.replace(tmp, path)  # atomic: a reader sees the old file or the new one
+    text = json.dumps(doc, indent=1) + "\n"
+    try:  # atomic: a reader sees the old file or the new one
+        atomic_write_bytes(path, text.encode("utf-8"), durable=False, mode=NEW_FILE_MODE)
     except OSError as err:
-        with contextlib.suppress(OSError):  # the temporary may never have been made
-            tmp.unlink()
         raise ControllerError(f"cannot write controller file {str(path)!r}: {err}") from err
     return path
 

@@ -1,44 +1,13 @@
 """Kalman state observer of the sprayer body and wheels (paper §2.2.1, Fig. 5).
 
-Model (a documented choice; the paper gives none beyond "Kalman filter from the body
-acceleration sensor"):
-
-* The plant's linear 7-DOF model (``fieldkit.plant.linear.linearise``: states
-  ``[z_b, phi, theta, zu_fl..zu_rr, then their rates]``, the strut linearised about static
-  equilibrium) augmented with the four wheel road heights ``q_fl..q_rr`` as states, so
-  ``x = [14 plant states, q_fl, q_fr, q_rl, q_rr]`` (n = 18).
-* Road: each wheel track follows the first-order form of Eq. (8) (as corrected in
-  PAPER-NOTES): ``qdot = -2 pi n_c v q + 2 pi n_ref sqrt(Gd(n_ref) v) w``, with ``w`` white.
-  For the ``"iso"`` convention ``w`` has a one-sided PSD of 1 (two-sided intensity 1/2),
-  which reproduces the ISO 8608 PSD; the ``"paper"`` convention doubles it. The four
-  tracks are modelled independent: the rear wheel's delayed copy of the front track is
-  not used (a simplification: the filter has no preview).
-* Active force: the force ``u`` applied since the last tick is a known input (exact for
-  the ideal actuator). The difference between the commanded and the delivered force (valve
-  actuator) and between the linearised and the nonlinear strut enters as white force noise
-  on every strut (``KalmanTuning.force_noise_n``).
-* Measurements (``KalmanTuning.sensors``): ``"corner_acc"`` (the four strut-top
-  accelerometers, Table 5, +-5 g), ``"gyro"`` (IMU pitch and roll rate), optionally
-  ``"body_acc"`` (IMU vertical acceleration), ``"angular_acc"``, ``"defl"`` (the four
-  displacement sensors, Table 5) and ``"unsprung_acc"`` (axle accelerometers, not on every
-  sprayer). Accelerations depend on the force input (``D u``). Measured on the paper
-  preset (class D, 20 km/h, ``fig5_study``): adding the displacement sensors makes the
-  sprung-velocity estimate worse, because the nonlinear strut (Eq. 1) moves the
-  deflection away from what the linear model predicts; the axle accelerometers add
-  nothing because the road's white velocity reaches them through the tyre damping.
-
-The estimate the controllers use: corner sprung velocities, unsprung velocities, strut
-deflections and their rates, body heave/pitch/roll rates (``fieldkit.control.observer_kernel``
-``OBS_*``).
-
-Two ways to run it:
-
-* offline on recorded data (:meth:`KalmanObserver.run`): the time-varying filter of
-  ``filterpy.kalman.KalmanFilter`` from an initial covariance, or the steady-state filter;
-* in the loop: the steady-state gain from ``scipy.linalg.solve_discrete_are``, packed by
-  :func:`observer_pack` and stepped by the compiled
-  :func:`fieldkit.control.observer_kernel.observer_step`.
-"""
+The design model is the plant's linear 7-DOF model (:func:`fieldkit.plant.linear.linearise`)
+augmented with the four wheel road heights (18 states), the road following the corrected
+Eq. (8) with white noise, the active force a known input and the strut's linearisation
+error white force noise; the measurements are the sensor groups of
+:attr:`KalmanTuning.sensors`. It runs offline on recorded data (:meth:`KalmanObserver.run`)
+or in the loop (:func:`observer_pack` for the compiled
+:func:`fieldkit.control.observer_kernel.observer_step`). The model and its readings:
+``docs/control.md`` ("The Kalman observer")."""
 
 from __future__ import annotations
 
@@ -52,26 +21,26 @@ from fieldkit.control import observer_kernel as ok
 from fieldkit.control.observer_result import ObserverResult
 from fieldkit.core import signals as sig
 from fieldkit.core.errors import AnalysisError, ControllerError, ParameterError, unknown_name
+from fieldkit.plant.params import PlantParams
+from fieldkit.plant.road.iso import (
+    CONVENTIONS,
+    ISO8608_CLASSES,
+    N_CUT_PER_M,
+    N_REF_PER_M,
+    psd_factor,
+)
 
-N_PLANT = 14
+_N_PLANT = 14
 """Number of states of the plant's linear model."""
-N_ROAD = 4
+_N_ROAD = 4
 """Number of road-height states appended by the observer."""
 
-ROAD_GD_M3: dict[str, float] = {
-    "A": 16e-6,
-    "B": 64e-6,
-    "C": 256e-6,
-    "D": 1024e-6,
-    "E": 4096e-6,
-    "F": 16384e-6,
-    "G": 65536e-6,
-    "H": 262144e-6,
-}
-"""ISO 8608 class means Gd(n_ref) at n_ref = 0.1 cycles/m [m^3]."""
+ROAD_GD_M3: dict[str, float] = {c.letter: c.gd_n0_m3 for c in ISO8608_CLASSES.values()}
+"""ISO 8608 class means Gd(n_ref) at n_ref = 0.1 cycles/m [m^3], by class letter."""
 
-ROAD_CONVENTION_GAIN: dict[str, float] = {"iso": 0.5, "paper": 1.0}
-"""Two-sided intensity of the unit white noise ``w`` of Eq. (8) per road convention."""
+ROAD_CONVENTION_GAIN: dict[str, float] = {c: 0.5 * psd_factor(c) for c in CONVENTIONS}
+"""Two-sided intensity of the unit white noise ``w`` of Eq. (8) per road convention: half
+the convention's factor on the ISO 8608 PSD (1/2 iso, 1 paper)."""
 
 SENSORS = ("corner_acc", "gyro", "body_acc", "angular_acc", "defl", "unsprung_acc")
 """Sensor groups the observer can use."""
@@ -97,9 +66,8 @@ class KalmanTuning:
         Standard deviation per control tick of the unmodelled strut force on each corner
         [N]: linearisation error of the strut and commanded-vs-delivered active force. It
         enters as a white force of intensity ``force_noise_n**2 * dt`` [N^2 s]. The default
-        2 kN is the measured RMS difference between the Eq. (1) strut force and its
-        linearisation on the paper preset, passive, class D at 20 km/h (1.8 kN for either
-        road convention; the strut's own dynamic force is 3.5-5.6 kN RMS).
+        2 kN is of the order of the RMS difference between the Eq. (1) strut force and its
+        linearisation on the passive paper preset, class D at 20 km/h.
     acc_noise_mps2
         Accelerometer noise standard deviation [m/s^2] (Table 5's +-5 g sensors; 0.05 m/s^2
         is ~0.1 % of the range).
@@ -122,8 +90,8 @@ class KalmanTuning:
     road_class: str = "D"
     road_convention: str = "iso"
     speed_mps: float = 20.0 / 3.6
-    n_c_per_m: float = 0.011
-    n_ref_per_m: float = 0.1
+    n_c_per_m: float = N_CUT_PER_M
+    n_ref_per_m: float = N_REF_PER_M
     force_noise_n: float = 2000.0
     acc_noise_mps2: float = 0.05
     gyro_noise_radps: float = 0.002
@@ -175,7 +143,7 @@ class KalmanTuning:
 
 @dataclass(frozen=True)
 class ObserverModel:
-    """Continuous-time model the observer is designed on (see the module docstring).
+    """Continuous-time model the observer is designed on (``docs/control.md``).
 
     ``xdot = A x + B u + G w``, ``y_sel = C x + D u + v``; ``w`` white with two-sided
     intensity ``Qc`` (diagonal, in ``qc``), ``v`` per-sample with covariance ``R``.
@@ -194,7 +162,7 @@ class ObserverModel:
     y_index
         (m,) indices of the measured entries of the vector ``y`` (``signals.Y_*``).
     h
-        (19, n) output map in the order of :data:`OUTPUT_NAMES`.
+        (19, n) output map in the order of :data:`fieldkit.control.observer_result.OUTPUT_NAMES`.
     state_names
         Names of the n states.
     """
@@ -267,30 +235,30 @@ def build_model(
     """
     a14 = np.asarray(a14, dtype=np.float64)
     for name, mat, shape in (
-        ("A", a14, (N_PLANT, N_PLANT)),
-        ("B", b14, (N_PLANT, 4)),
-        ("E_q", e_q, (N_PLANT, 4)),
-        ("E_qdot", e_qd, (N_PLANT, 4)),
+        ("A", a14, (_N_PLANT, _N_PLANT)),
+        ("B", b14, (_N_PLANT, 4)),
+        ("E_q", e_q, (_N_PLANT, 4)),
+        ("E_qdot", e_qd, (_N_PLANT, 4)),
     ):
         if np.shape(mat) != shape:
             raise ControllerError(
                 f"observer design: plant matrix {name} has shape {np.shape(mat)}, expected "
                 f"{shape}; pass the 7-DOF model of fieldkit.plant.linear.linearise"
             )
-    n = N_PLANT + N_ROAD
+    n = _N_PLANT + _N_ROAD
     pole = tuning.road_pole
     gain = tuning.road_gain
     a = np.zeros((n, n))
-    a[:N_PLANT, :N_PLANT] = a14
+    a[:_N_PLANT, :_N_PLANT] = a14
     # q enters directly (tyre stiffness) and through qdot = -pole q + gain w (tyre damping).
-    a[:N_PLANT, N_PLANT:] = e_q - pole * e_qd  # Eq. (8) substituted for qdot
-    a[N_PLANT:, N_PLANT:] = -pole * np.eye(N_ROAD)
+    a[:_N_PLANT, _N_PLANT:] = e_q - pole * e_qd  # Eq. (8) substituted for qdot
+    a[_N_PLANT:, _N_PLANT:] = -pole * np.eye(_N_ROAD)
     b = np.zeros((n, 4))
-    b[:N_PLANT] = b14
+    b[:_N_PLANT] = b14
     g = np.zeros((n, 8))
-    g[:N_PLANT, :4] = gain * e_qd
-    g[N_PLANT:, :4] = gain * np.eye(N_ROAD)
-    g[:N_PLANT, 4:] = b14  # unmodelled strut force acts like an active force
+    g[:_N_PLANT, :4] = gain * e_qd
+    g[_N_PLANT:, :4] = gain * np.eye(_N_ROAD)
+    g[:_N_PLANT, 4:] = b14  # unmodelled strut force acts like an active force
     qc = np.concatenate(
         [
             np.full(4, ROAD_CONVENTION_GAIN[tuning.road_convention]),
@@ -383,8 +351,8 @@ def build_model(
     )
 
 
-def plant_model(plant: Any, tuning: KalmanTuning) -> ObserverModel:
-    """Observer design model of a ``fieldkit.plant.params.PlantParams``."""
+def plant_model(plant: PlantParams, tuning: KalmanTuning) -> ObserverModel:
+    """Observer design model of a plant."""
     from fieldkit.plant.linear import corner_matrix, linearise
 
     lin = linearise(plant)
@@ -444,7 +412,7 @@ def discretise(model: ObserverModel, tuning: KalmanTuning, dt_s: float) -> Discr
     return DiscreteObserver(model, float(dt_s), ad, bd, qd, r, k, p_pred, p_post)
 
 
-def observer_pack(plant: Any, tuning: KalmanTuning, dt: float) -> np.ndarray:
+def observer_pack(plant: PlantParams, tuning: KalmanTuning, dt: float) -> np.ndarray:
     """Packed steady-state observer of ``plant`` for :func:`observer_kernel.observer_step`.
 
     Parameters
@@ -484,7 +452,7 @@ class KalmanObserver:
         self.disc = discretise(model, tuning, dt_s)
 
     @classmethod
-    def from_plant(cls, plant: Any, tuning: KalmanTuning, dt_s: float) -> KalmanObserver:
+    def from_plant(cls, plant: PlantParams, tuning: KalmanTuning, dt_s: float) -> KalmanObserver:
         """Observer of a ``PlantParams``."""
         return cls(plant_model(plant, tuning), tuning, dt_s)
 

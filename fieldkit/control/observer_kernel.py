@@ -33,24 +33,10 @@ Use inside a controller kernel::
 If a controller never calls :func:`observer_set_input` the observer assumes zero active
 force, which is correct only for the passive plant.
 
-Recursion (steady-state Kalman filter in predictor-corrector form, zero-order hold of the
-force between ticks)::
-
-    x_pred = Ad x + Bd u_prev
-    x      = x_pred + K (y_sel - C x_pred - D u_prev)
-
-``u_prev`` is the force held over the last control period; the engine builds ``y`` before
-the controller computes its new force, so the accelerations in ``y`` were produced under
-``u_prev`` too.
-
-The compiled step evaluates the same recursion in its fused, algebraically identical
-form (one matrix-vector product per term instead of five, about half the arithmetic)::
-
-    x = F x + G u_prev + K y_sel,   F = (I - K C) Ad,   G = (I - K C) Bd - K D
-
-and the outputs ``H x`` from the non-zero entries of ``H`` only (each output is a sum of
-at most four states: 51 of 342 entries on the sprayer model). The fused form differs from
-the two-stage one by rounding only (checked against it in the tests, relative 1e-9).
+The step is the steady-state Kalman recursion with the force ``u_prev`` held over the
+last control period (the engine builds ``y`` before the controller computes its new force),
+evaluated in its fused form ``x = F x + G u_prev + K y_sel`` and the outputs ``H x`` from
+the non-zero entries of ``H`` only (``docs/control.md``, "The Kalman observer").
 
 Layout of ``p``::
 
@@ -84,7 +70,7 @@ OBS_X = 23
 """Offset of the full state estimate (length ``n = int(p[0])``)."""
 N_OUT = 19
 """Number of output rows of ``H`` (OBS_VS .. OBS_BODY_RATE, in that order)."""
-N_U = 4
+_N_U = 4
 """Number of force inputs (one active force per corner)."""
 HEADER = 2
 """Number of header entries before the measurement index list."""
@@ -123,9 +109,9 @@ def pack_matrices(
     m = c.shape[0]
     shapes = {
         "Ad": (ad.shape, (n, n)),
-        "Bd": (bd.shape, (n, N_U)),
+        "Bd": (bd.shape, (n, _N_U)),
         "C": (c.shape, (m, n)),
-        "D": (d.shape, (m, N_U)),
+        "D": (d.shape, (m, _N_U)),
         "K": (k.shape, (n, m)),
         "H": (h.shape, (N_OUT, n)),
         "y_index": (np.shape(y_index), (m,)),
@@ -161,8 +147,8 @@ def pack_matrices(
 def unpack_matrices(p: np.ndarray) -> tuple[np.ndarray, ...]:
     """The designed model of a packed observer: ``(Ad, Bd, C, D, K, H, y_index)``.
 
-    Reads the leading part of the layout, so it also reads vectors packed by earlier
-    fieldkit versions (which ended after ``H``).
+    Reads the leading part of the layout, so it also reads vectors that end after ``H``
+    (without the fused recursion).
     """
     p = np.asarray(p, dtype=np.float64)
     try:
@@ -171,7 +157,7 @@ def unpack_matrices(p: np.ndarray) -> tuple[np.ndarray, ...]:
     except (IndexError, ValueError) as err:
         raise ControllerError(f"packed observer is too short ({p.size} values)") from err
     o = HEADER + m
-    shapes = ((n, n), (n, N_U), (m, n), (m, N_U), (n, m), (N_OUT, n))
+    shapes = ((n, n), (n, _N_U), (m, n), (m, _N_U), (n, m), (N_OUT, n))
     need = o + sum(a * b for a, b in shapes)
     if n < 1 or m < 1 or p.size < need:
         raise ControllerError(
@@ -202,7 +188,7 @@ def observer_state_size(p: np.ndarray) -> int:
 @njit(cache=True)
 def observer_set_input(s: np.ndarray, s_offset: int, u: np.ndarray) -> None:
     """Record the active forces ``u`` [N] (FL..RR) that will act until the next tick."""
-    for i in range(N_U):
+    for i in range(_N_U):
         s[s_offset + OBS_U + i] = u[i]
 
 
@@ -214,7 +200,7 @@ def subtract_state_feedback(
     ``at`` [N per state unit], ``x_hat`` the observer's estimate in the slice at
     ``s_offset`` (the LQR peer's law, and the full-state term of the fuzzy consequents)."""
     x0 = s_offset + OBS_X
-    for i in range(N_U):
+    for i in range(_N_U):
         acc = 0.0
         row = at + i * n
         for j in range(n):
@@ -238,10 +224,10 @@ def observer_step(p: np.ndarray, s: np.ndarray, s_offset: int, y: np.ndarray) ->
     """
     n = int(p[0])
     m = int(p[1])
-    o_f = HEADER + m + n * n + n * N_U + m * n + m * N_U + n * m + N_OUT * n
+    o_f = HEADER + m + n * n + n * _N_U + m * n + m * _N_U + n * m + N_OUT * n
     o_g = o_f + n * n
-    o_k = HEADER + m + n * n + n * N_U + m * n + m * N_U
-    o_h = o_g + n * N_U
+    o_k = HEADER + m + n * n + n * _N_U + m * n + m * _N_U
+    o_h = o_g + n * _N_U
     x0 = s_offset + OBS_X
     xp0 = x0 + n
     e0 = xp0 + n
@@ -255,8 +241,8 @@ def observer_step(p: np.ndarray, s: np.ndarray, s_offset: int, y: np.ndarray) ->
         row = o_f + i * n
         for j in range(n):
             acc += p[row + j] * s[x0 + j]
-        row = o_g + i * N_U
-        for j in range(N_U):
+        row = o_g + i * _N_U
+        for j in range(_N_U):
             acc += p[row + j] * s[u0 + j]
         row = o_k + i * m
         for j in range(m):

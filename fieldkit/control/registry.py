@@ -4,9 +4,9 @@ Names: ``passive``, ``skyhook``, ``lqr`` (the linear peers with the gains shippe
 :mod:`fieldkit.sim.tuning.linear`, tuned per actuator),
 ``ts-fixed``, ``vu-ts``, ``bp-ts``, ``afsa-bp-ts`` (the fuzzy defaults shipped in
 ``fieldkit/data/controllers/<name>_<actuator>.json``, produced by
-``python -m fieldkit.control.training --build-defaults --actuator <actuator>``; the linear
+``fieldkit train --build-defaults --actuator <actuator>``; the linear
 gains are in ``linear_gains.json`` beside them, produced by
-``python -m fieldkit.sim.tuning.linear``), or a path ending in ``.json``
+``fieldkit train --linear``), or a path ending in ``.json``
 (a trained controller file, :mod:`fieldkit.control.model_io`). Each shipped fuzzy default
 is tuned for one actuator model, so the actuator is part of the look-up.
 
@@ -18,11 +18,12 @@ the default itself under that name.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 from fieldkit.control import model_io
 from fieldkit.control.base import Controller, Passive
 from fieldkit.core.errors import ControllerError, unknown_name
+from fieldkit.core.signals import ACTUATORS
+from fieldkit.plant.params import PlantParams
 
 FUZZY_DEFAULTS: tuple[str, ...] = ("ts-fixed", "vu-ts", "bp-ts", "afsa-bp-ts")
 """Names of the shipped fuzzy controllers."""
@@ -32,7 +33,6 @@ TWO_INPUT = "afsa-bp-ts-2in"
 """The paper's two-input AFSA-BP&T-S (see the module docstring)."""
 NAMES: tuple[str, ...] = ("passive", *LINEAR, *FUZZY_DEFAULTS, TWO_INPUT)
 """Every controller name the registry knows."""
-ACTUATORS: tuple[str, ...] = ("ideal", "valve")
 
 
 def default_path(name: str, actuator: str) -> Path:
@@ -42,7 +42,9 @@ def default_path(name: str, actuator: str) -> Path:
     return data_path("controllers", f"{name}_{actuator}.json")
 
 
-def get_controller(name: str, *, actuator: str = "valve", plant: Any = None) -> Controller:
+def get_controller(
+    name: str, *, actuator: str = "valve", plant: PlantParams | None = None
+) -> Controller:
     """The controller called ``name``, tuned for ``actuator``.
 
     Parameters
@@ -97,12 +99,12 @@ def shipped_path(name: str, actuator: str) -> Path:
             f"shipped controller {name!r} for actuator {actuator!r} is missing: no file "
             f"{path} in the fieldkit package at {PACKAGE_DIR}; reinstall fieldkit there "
             "(`pip install -e .` in a clone) or rebuild the shipped controllers with "
-            "`python -m fieldkit.control.training --build-defaults`"
+            "`fieldkit train --build-defaults`"
         )
     return path
 
 
-def _linear(name: str, actuator: str, plant: Any) -> Controller:
+def _linear(name: str, actuator: str, plant: PlantParams | None) -> Controller:
     from fieldkit.control.gains import tuned_lqr, tuned_skyhook
     from fieldkit.plant.params import get_preset
 

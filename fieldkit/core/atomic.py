@@ -1,11 +1,12 @@
-"""Atomic file writes and read-only hashing for the run store.
+"""Atomic file writes, for the run store and every other file fieldkit writes, and read-only
+hashing.
 
-A file in the store is either absent or complete, never half written: it is written to a
-temporary file in the *same* directory (so that the final rename stays on one file system),
-flushed and ``fsync``-ed, moved over its final name with :func:`os.replace` (atomic on POSIX
-and on Windows), and the directory is ``fsync``-ed so that the rename itself survives a power
-cut. A process killed at any moment leaves at most a stray temporary file, which
-:func:`remove_stale_temps` deletes.
+A file is either absent or complete, never half written: it is written to a temporary file
+in the *same* directory (so that the final rename stays on one file system), moved over its
+final name with :func:`os.replace` (atomic on POSIX and on Windows) and, when durable (the
+store's files), ``fsync``-ed before the rename and its directory after it, so that the
+rename itself survives a power cut. A process killed at any moment leaves at most a stray
+temporary file, which :func:`remove_stale_temps` deletes.
 
 Temporary names start with ``.`` so that Hive-style readers (pyarrow, Dask, Spark, DuckDB),
 which skip hidden files, never see a partial Parquet file.
@@ -78,17 +79,33 @@ def temp_path_for(final: Path, *, pid: int | None = None) -> Path:
     return final.with_name(f"{TEMP_MARK}p{who}-h{_host_tag()}-{secrets.token_hex(6)}-{final.name}")
 
 
-def _create_locked(tmp: Path) -> int:
-    """Create ``tmp`` (it must not exist) and hold an exclusive lock on it; return the fd.
+STORE_FILE_MODE = 0o644
+"""Permission bits of a new store file (before the umask)."""
+NEW_FILE_MODE = 0o666
+"""Permission bits of any other new file (before the umask), as :func:`open` gives."""
+
+
+def _create_locked(tmp: Path, mode: int = STORE_FILE_MODE) -> int:
+    """Create ``tmp`` (it must not exist) with permission bits ``mode`` (before the umask)
+    and hold an exclusive lock on it; return the fd.
 
     The lock lives as long as the descriptor: closing it, or the writer's death, releases
     it.
     """
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, mode)
     if fcntl is not None:
         with contextlib.suppress(OSError):  # a file system without flock: the name guards
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     return fd
+
+
+def _fsync_file(path: Path) -> None:
+    """``fsync`` a written file so that its bytes are on disk before it is renamed."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def fsync_dir(directory: Path) -> None:
@@ -107,37 +124,51 @@ def fsync_dir(directory: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(final: Path) -> Iterator[Path]:
+def atomic_path(
+    final: Path, *, durable: bool = True, mode: int = STORE_FILE_MODE, create: bool = True
+) -> Iterator[Path]:
     """Yield a temporary path to write; on success it replaces ``final`` atomically.
 
     The caller writes the whole file to the yielded path (by any library). On leaving the
-    block without an exception the file is ``fsync``-ed, renamed over ``final`` and the
-    directory is ``fsync``-ed. On an exception the temporary file is removed and ``final``
-    is left as it was.
+    block without an exception the file is renamed over ``final``. On an exception the
+    temporary file is removed and ``final`` is left as it was.
 
     Parameters
     ----------
     final
         Where the file must end up. Its parent directory is created if missing.
+    durable
+        ``fsync`` the file before the rename and the directory after it, so that the new
+        file survives a power cut (the store's files). ``False`` for outputs a command can
+        write again (campaigns, recordings, models), where a reader must still never see a
+        partial file but the cost of two ``fsync`` calls per file is not worth paying.
+    mode
+        Permission bits of the new file before the umask: :data:`STORE_FILE_MODE` or
+        :data:`NEW_FILE_MODE`.
+    create
+        Create the temporary (empty, locked) before yielding it, so the library must open
+        it for writing. ``False`` for a library that creates its file itself and refuses an
+        existing one: the path is only named, and until the rename its name (this
+        process's pid) keeps :func:`remove_stale_temps` away from it; ``mode`` is then the
+        library's.
     """
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_path_for(final)
-    lock_fd = _create_locked(tmp)
+    lock_fd = _create_locked(tmp, mode) if create else None
     try:
         yield tmp
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        if durable:
+            _fsync_file(tmp)
         os.replace(tmp, final)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         raise
     finally:
-        os.close(lock_fd)
-    fsync_dir(final.parent)
+        if lock_fd is not None:
+            os.close(lock_fd)
+    if durable:
+        fsync_dir(final.parent)
 
 
 def write_temp(final: Path, write: Callable[[Path], None]) -> Path:
@@ -154,11 +185,7 @@ def write_temp(final: Path, write: Callable[[Path], None]) -> Path:
     lock_fd = _create_locked(tmp)
     try:
         write(tmp)
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        _fsync_file(tmp)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
@@ -174,9 +201,11 @@ def publish(tmp: Path, final: Path) -> None:
     fsync_dir(final.parent)
 
 
-def atomic_write_bytes(final: Path, data: bytes) -> None:
-    """Write ``data`` to ``final`` atomically (see :func:`atomic_path`)."""
-    with atomic_path(final) as tmp, tmp.open("wb") as fh:
+def atomic_write_bytes(
+    final: Path, data: bytes, *, durable: bool = True, mode: int = STORE_FILE_MODE
+) -> None:
+    """Write ``data`` to ``final`` atomically (see :func:`atomic_path` for the options)."""
+    with atomic_path(final, durable=durable, mode=mode) as tmp, tmp.open("wb") as fh:
         fh.write(data)
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-PACKAGE_DIR = Path(__file__).resolve().parent
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
 """The directory of the fieldkit package that is running."""
 DATA_DIR = PACKAGE_DIR / "data"
 """Its shipped data (controllers, campaign plans, study curves)."""

@@ -33,7 +33,11 @@ rebuilt and the unfinished items resubmitted, at most ``retries`` times; on Dask
 scheduler re-runs the task elsewhere (``Client.map(..., retries=)``, and Dask's own
 ``distributed.scheduler.allowed-failures`` for tasks whose worker died). Tasks must
 therefore be idempotent: the store's puts are (keyed by run id and source hash, see
-:mod:`fieldkit.store.runstore`), so a re-run task leaves one run, not two.
+:mod:`fieldkit.store.runstore`), so a re-run task leaves one run, not two. A stage that goes
+on past an item whose worker died every time (ingest: one bad recording never stops a
+batch) gives that item's result with ``on_died`` instead (:meth:`Executor.map`).
+
+Heterogeneous tasks (the paper's studies side by side) run through :func:`run_calls`.
 
 Examples
 --------
@@ -45,6 +49,7 @@ from __future__ import annotations
 
 import abc
 import contextlib
+import dataclasses
 import functools
 import importlib
 import logging
@@ -57,14 +62,14 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from types import TracebackType
-from typing import Any, TypeVar
+from typing import Any, Self, TypedDict, TypeVar, Unpack
 
 from fieldkit.core.errors import FieldkitError, ParameterError
 
 T = TypeVar("T")
 R = TypeVar("R")
 
-logger = logging.getLogger("fieldkit.cluster")
+logger = logging.getLogger("fieldkit.executor")
 
 DEFAULT_RETRIES = 2
 """Re-runs of a task whose worker died (process pool and Dask alike)."""
@@ -76,6 +81,12 @@ TASK_THREADS = 1
 """BLAS/OpenMP and numba threads a task runs with, on every executor."""
 OnDone = Callable[[int], None]
 """Called in this process with an item's index when its task has finished (progress)."""
+OnResult = Callable[[int, Any], None]
+"""Called in this process with an item's index and result when its task has finished (a
+progress line that names the outcome)."""
+OnDied = Callable[[int, str], Any]
+"""What an item whose worker died on every attempt yields instead of failing the map,
+given its index and why (a batch that reports such an item and goes on)."""
 _SCHEDULER_RE = re.compile(r"^(tcp|tls)://(\[[0-9a-fA-F:]+\]|[A-Za-z0-9.\-]+):(\d{1,5})$")
 _CLUSTER_RE = re.compile(r"^local:(\d+)$")
 
@@ -98,9 +109,13 @@ def _distributed() -> Any:
 
 
 def _describe(item: Any) -> str:
-    """An item as an error message names it: its ``str`` (tasks' items define a short one),
-    cut to 120 characters."""
-    text = str(item)
+    """An item as an error message names it: its ``str`` (tasks' items define a short one;
+    a call of :func:`run_calls` as ``name(args)``), cut to 120 characters."""
+    if isinstance(item, functools.partial):
+        args = [repr(a) for a in item.args] + [f"{k}={v!r}" for k, v in item.keywords.items()]
+        text = f"{getattr(item.func, '__qualname__', item.func)}({', '.join(args)})"
+    else:
+        text = str(item)
     return text if len(text) <= 120 else text[:117] + "..."
 
 
@@ -139,6 +154,29 @@ def _pinned(fn: Callable[[T], R], item: T) -> R:
         return fn(item)
 
 
+@dataclasses.dataclass(frozen=True)
+class _Hooks:
+    """The hooks of one map (see :meth:`Executor.map`)."""
+
+    on_done: OnDone | None = None
+    on_result: OnResult | None = None
+    on_died: OnDied | None = None
+
+    def finished(self, i: int, result: Any) -> None:
+        """Item ``i`` finished with ``result``."""
+        if self.on_done is not None:
+            self.on_done(i)
+        if self.on_result is not None:
+            self.on_result(i, result)
+
+    def died(self, i: int, why: str) -> Any:
+        """The result of item ``i`` whose worker died on every attempt (``on_died``)."""
+        assert self.on_died is not None
+        result = self.on_died(i, why)
+        self.finished(i, result)
+        return result
+
+
 def _task_failed(fn: Callable[..., Any], index: int, item: Any, err: BaseException) -> Exception:
     """The error a map raises for a failed task: fieldkit errors as they are, others wrapped."""
     if isinstance(err, FieldkitError):
@@ -165,29 +203,51 @@ class Executor(abc.ABC):
         self.workers = workers
         """Tasks that run at the same time."""
 
-    @abc.abstractmethod
     def map(
-        self, fn: Callable[[T], R], items: Sequence[T], *, on_done: OnDone | None = None
+        self,
+        fn: Callable[[T], R],
+        items: Sequence[T],
+        *,
+        on_done: OnDone | None = None,
+        on_result: OnResult | None = None,
+        on_died: OnDied | None = None,
     ) -> list[R]:
         """``[fn(item) for item in items]``, computed by the workers, each task under
         :func:`task_threads`.
 
         ``fn`` must be importable by the workers (a module-level function) and ``items``
-        picklable. ``on_done(i)`` is called here as each item's task finishes (in the
-        order they finish; a progress bar).
+        picklable. ``on_done(i)`` and ``on_result(i, result)`` are called here as each
+        item's task finishes (in the order they finish; a progress bar, a log line).
+        ``on_died(i, why)``, when given, is the result of an item whose worker died on
+        every attempt, and the map goes on with the other items.
 
         Raises
         ------
         FieldkitError
             The first failed task's own error (in item order).
         ClusterError
-            A task failed with another exception, or its worker died ``retries`` + 1 times.
+            A task failed with another exception, or its worker died ``retries`` + 1 times
+            (without ``on_died``).
         """
+        return self._map(fn, items, _Hooks(on_done, on_result, on_died))
+
+    @abc.abstractmethod
+    def _map(self, fn: Callable[[T], R], items: Sequence[T], hooks: _Hooks) -> list[R]:
+        """:meth:`map` on this executor's workers."""
+
+    def for_tasks(self, n_tasks: int) -> Executor:
+        """The executor to run ``n_tasks`` tasks on: this one (a process pool gives a serial
+        executor for a single task, whose worker's start-up would cost more than it)."""
+        return self
+
+    def workers_for(self, n_tasks: int) -> int:
+        """Workers busy with ``n_tasks`` tasks: at most one per task, at least one."""
+        return min(self.for_tasks(n_tasks).workers, max(n_tasks, 1))
 
     def close(self) -> None:  # noqa: B027 - a hook: executors without workers need none
         """Release workers (a no-op for executors that hold none)."""
 
-    def __enter__(self) -> Executor:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(
@@ -210,9 +270,7 @@ class SerialExecutor(Executor):
     def __init__(self) -> None:
         super().__init__(1)
 
-    def map(
-        self, fn: Callable[[T], R], items: Sequence[T], *, on_done: OnDone | None = None
-    ) -> list[R]:
+    def _map(self, fn: Callable[[T], R], items: Sequence[T], hooks: _Hooks) -> list[R]:
         out: list[R] = []
         for i, item in enumerate(items):
             try:
@@ -222,8 +280,7 @@ class SerialExecutor(Executor):
                 if failure is err:
                     raise
                 raise failure from err
-            if on_done is not None:
-                on_done(i)
+            hooks.finished(i, out[-1])
         return out
 
 
@@ -283,9 +340,10 @@ class ProcessExecutor(Executor):
             )
         return self._pool
 
-    def map(
-        self, fn: Callable[[T], R], items: Sequence[T], *, on_done: OnDone | None = None
-    ) -> list[R]:
+    def for_tasks(self, n_tasks: int) -> Executor:
+        return SerialExecutor() if n_tasks <= 1 else self
+
+    def _map(self, fn: Callable[[T], R], items: Sequence[T], hooks: _Hooks) -> list[R]:
         results: dict[int, R] = {}
         pending = list(range(len(items)))
         for attempt in range(self.retries + 1):
@@ -293,8 +351,8 @@ class ProcessExecutor(Executor):
             futures: dict[int, Future[R]] = {i: pool.submit(_pinned, fn, items[i]) for i in pending}
             index = {fut: i for i, fut in futures.items()}
             for fut in as_completed(futures.values()):
-                if on_done is not None and fut.exception() is None:
-                    on_done(index[fut])
+                if fut.exception() is None:
+                    hooks.finished(index[fut], fut.result())
             broken = False
             for i, fut in futures.items():  # item order: the first failure is deterministic
                 err = fut.exception()
@@ -317,14 +375,17 @@ class ProcessExecutor(Executor):
                     "a pool worker died; re-running %d of %d tasks (attempt %d of %d)",
                     len(pending), len(items), attempt + 2, self.retries + 1,
                 )  # fmt: skip
-        if pending:
-            first = pending[0]
-            raise ClusterError(
-                f"task {getattr(fn, '__qualname__', fn)} on item {first} "
-                f"({_describe(items[first])}): its worker process died "
-                f"{self.retries + 1} times; look for a crash or the out-of-memory killer "
-                "in the system log"
-            )
+        why = (
+            f"its worker process died {self.retries + 1} times; look for a crash or the "
+            "out-of-memory killer in the system log"
+        )
+        for i in pending:
+            if hooks.on_died is None:
+                raise ClusterError(
+                    f"task {getattr(fn, '__qualname__', fn)} on item {i} "
+                    f"({_describe(items[i])}): {why}"
+                )
+            results[i] = hooks.died(i, why)
         return [results[i] for i in range(len(items))]
 
     def close(self) -> None:
@@ -441,9 +502,7 @@ class DaskExecutor(Executor):
         pids: dict[str, int] = self.client.run(os.getpid)
         return pids
 
-    def map(
-        self, fn: Callable[[T], R], items: Sequence[T], *, on_done: OnDone | None = None
-    ) -> list[R]:
+    def _map(self, fn: Callable[[T], R], items: Sequence[T], hooks: _Hooks) -> list[R]:
         dist = _distributed()
         if not items:
             return []
@@ -458,17 +517,24 @@ class DaskExecutor(Executor):
         )  # fmt: skip
         try:
             index = {fut.key: i for i, fut in enumerate(futures)}
+            died: dict[int, Any] = {}
             for fut in dist.as_completed(futures):
-                if on_done is not None and fut.status == "finished":
-                    on_done(index[fut.key])
+                i = index[fut.key]
+                if fut.status == "finished":
+                    hooks.finished(i, fut.result())
+                elif hooks.on_died is not None and _killed(fut.exception()):
+                    died[i] = hooks.died(i, f"its workers died too often ({fut.exception()})")
             out: list[R] = []
             for i, fut in enumerate(futures):
+                if i in died:
+                    out.append(died[i])
+                    continue
                 if fut.status == "error":
                     err = fut.exception()
                     failure = _task_failed(fn, i, items[i], err)
                     if failure is err:
                         raise err
-                    if type(err).__name__ == "KilledWorker":
+                    if _killed(err):
                         raise ClusterError(
                             f"task {name} on item {i} ({_describe(items[i])}): its workers "
                             f"died too often ({err}); look for a crash or the out-of-memory "
@@ -488,6 +554,11 @@ class DaskExecutor(Executor):
 
     def __repr__(self) -> str:
         return f"DaskExecutor({self.address!r}, workers={self.workers})"
+
+
+def _killed(err: BaseException | None) -> bool:
+    """Whether a Dask task failed because its workers died (``KilledWorker``)."""
+    return type(err).__name__ == "KilledWorker"
 
 
 def parse_scheduler(address: str) -> tuple[str, str, int]:
@@ -528,9 +599,10 @@ def executor_from_options(
     cluster: str | None = None,
     workers: int | None = None,
     *,
+    default_workers: int | None = None,
     retries: int = DEFAULT_RETRIES,
 ) -> Executor:
-    """The executor the CLI options ask for.
+    """The executor the CLI options ask for (and the Python API's ``workers=``).
 
     Parameters
     ----------
@@ -542,6 +614,9 @@ def executor_from_options(
     workers
         Without a cluster: processes of the local pool (None: every core; 1: this process).
         With ``--cluster local:N`` it may only repeat N.
+    default_workers
+        Processes of the local pool when ``workers`` is None, at most one per core (None:
+        every core).
     retries
         Re-runs of a task whose worker died.
 
@@ -573,18 +648,37 @@ def executor_from_options(
                 f"--workers {workers} contradicts --cluster {cluster!r}; drop --workers"
             )
         return DaskExecutor.local(n, retries=retries)
-    if workers == 1:
+    n_local = workers
+    if n_local is None and default_workers is not None:
+        n_local = min(default_workers, os.cpu_count() or 1)
+    if n_local == 1:
         return SerialExecutor()
-    return ProcessExecutor(workers, retries=retries)
+    return ProcessExecutor(n_local, retries=retries)
+
+
+class MapHooks(TypedDict, total=False):
+    """The hooks of :meth:`Executor.map`, as keywords of :func:`map_runs`."""
+
+    on_done: OnDone
+    on_result: OnResult
+    on_died: OnDied
 
 
 def map_runs(
-    executor: Executor | None,
-    fn: Callable[[T], R],
-    items: Sequence[T],
-    *,
-    on_done: OnDone | None = None,
+    executor: Executor | None, fn: Callable[[T], R], items: Sequence[T], **hooks: Unpack[MapHooks]
 ) -> list[R]:
     """``fn`` over ``items`` on ``executor`` (None: this process); results in item order.
-    ``on_done(i)`` is called here as item ``i`` finishes (see :meth:`Executor.map`)."""
-    return (executor or SerialExecutor()).map(fn, items, on_done=on_done)
+    ``hooks`` (``on_done``, ``on_result``, ``on_died``) as for :meth:`Executor.map`."""
+    return (executor or SerialExecutor()).map(fn, items, **hooks)
+
+
+def _call(task: Callable[[], R]) -> R:
+    """``task()``: the task of :func:`run_calls`."""
+    return task()
+
+
+def run_calls(executor: Executor | None, calls: Sequence[Callable[[], R]]) -> list[R]:
+    """Different tasks side by side on ``executor`` (None: this process): each call a
+    picklable callable of no argument (``functools.partial`` of a module-level function),
+    run under :func:`task_threads` like any task; results in the order of ``calls``."""
+    return map_runs(executor, _call, calls)

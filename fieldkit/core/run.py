@@ -21,6 +21,7 @@ from typing import Any
 import pandas as pd
 
 from fieldkit.core.errors import AnalysisError
+from fieldkit.core.signals import CORNERS
 
 STANDARD_CHANNELS: Mapping[str, str] = {
     "t": "s",
@@ -33,11 +34,11 @@ STANDARD_CHANNELS: Mapping[str, str] = {
     "roll": "rad",
     "speed": "m/s",
     "distance": "m",
-    **{f"corner_acc_{c}": "m/s^2" for c in ("fl", "fr", "rl", "rr")},
-    **{f"defl_{c}": "m" for c in ("fl", "fr", "rl", "rr")},
-    **{f"defl_vel_{c}": "m/s" for c in ("fl", "fr", "rl", "rr")},
-    **{f"pressure_{c}": "Pa" for c in ("fl", "fr", "rl", "rr")},
-    **{f"valve_cmd_{c}": "V" for c in ("fl", "fr", "rl", "rr")},
+    **{f"corner_acc_{c}": "m/s^2" for c in CORNERS},
+    **{f"defl_{c}": "m" for c in CORNERS},
+    **{f"defl_vel_{c}": "m/s" for c in CORNERS},
+    **{f"pressure_{c}": "Pa" for c in CORNERS},
+    **{f"valve_cmd_{c}": "V" for c in CORNERS},
     "oil_temperature": "degC",
 }
 """The analysis channels a calibrated run may hold, with their units. ``body_acc`` is the

@@ -1,8 +1,11 @@
-"""Shared layouts of the arrays that cross the compiled simulation loop.
+"""The array contract: signal names, corner order, actuator names and array layouts.
 
-This module is the contract between the plant engine (``fieldkit.sim.engine``) and the
-compiled controllers (``fieldkit.control.kernels``). Both sides index these arrays by the
-constants below and by nothing else.
+Every layer names the body accelerations (:data:`BODY_SIGNALS`), the corners
+(:data:`CORNERS`) and the actuator models (:data:`ACTUATORS`) by these constants. The
+layouts of the measurement and diagnostics vectors are the contract between the plant
+engine (``fieldkit.sim.engine``) and the compiled controllers
+(``fieldkit.control.kernels``): both sides index those arrays by the constants below and by
+nothing else.
 
 Conventions (the paper's, Fig. 2 and Eq. 5):
 
@@ -20,8 +23,21 @@ Conventions (the paper's, Fig. 2 and Eq. 5):
 
 from __future__ import annotations
 
+from typing import Literal, get_args
+
 CORNERS: tuple[str, str, str, str] = ("fl", "fr", "rl", "rr")
 """Corner suffixes in array order."""
+
+BODY_SIGNALS: tuple[str, str, str] = ("body_acc", "pitch_acc", "roll_acc")
+"""The three body accelerations every ride metric and the paper's Tables 3, 4 and 6 report,
+in this order: vertical at the centre of mass [m/s^2], pitch and roll [rad/s^2]."""
+
+Actuator = Literal["valve", "ideal"]
+"""Name of an actuator model (:mod:`fieldkit.plant.actuator`): ``"valve"``, the HPS
+oil-charging valve of Fig. 1, or ``"ideal"``, a force source without limit or lag."""
+ACTUATORS: tuple[Actuator, ...] = get_args(Actuator)
+"""The actuator models, the default (``"valve"``) first: the order of the CLI's
+``--actuator`` choices and of the studies' runs."""
 
 # --- measurement vector ``y`` handed to a controller at each control tick -------------
 # What the sprayer's sensors would report (true values; sensor noise, when simulated, is

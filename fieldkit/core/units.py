@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import re
 
+KMH = 1.0 / 3.6
+"""One km/h in m/s: speeds given in km/h, as test engineers say them, times ``KMH``."""
+
 _SUPERSCRIPT = str.maketrans("0123456789.-", "⁰¹²³⁴⁵⁶⁷⁸⁹·⁻")
 
 

@@ -4,7 +4,8 @@
 calibration) -> one time base (:mod:`.timebase`) -> anti-aliased resampling to the analysis
 rate -> derived signals (:mod:`.derive`) -> quality flags (:mod:`.quality`) ->
 :class:`fieldkit.store.RunStore`. :func:`ingest_path` does one recording,
-:func:`ingest_directory` a directory of them in a process pool.
+:func:`ingest_directory` a directory of them on an executor (:mod:`.tasks`).
+Derivations: ``docs/ingest.md``.
 """
 
 from fieldkit.ingest.batch import BatchReport, find_recordings, ingest_directory

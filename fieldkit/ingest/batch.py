@@ -1,8 +1,9 @@
 """Ingest a directory of recordings: idempotent, parallel, never stopped by one bad file.
 
 :func:`ingest_directory` finds the recordings under a directory (:func:`find_recordings`),
-ingests each one with :func:`fieldkit.ingest.pipeline.ingest_path` in a process pool (each
-worker writes its run to the store itself; the catalog serialises the commits), and returns
+ingests each one with :func:`fieldkit.ingest.pipeline.ingest_path` on a local executor (the
+stage :func:`ingest_on`: each worker writes its run to the store
+itself; the catalog serialises the commits), and returns
 a :class:`BatchReport` with the counts ok / skipped / failed. Unchanged recordings are
 skipped, so running it twice costs one hash per file the second time. Progress is a tqdm
 bar on a terminal and one log line per recording (logger ``fieldkit.ingest``) otherwise.
@@ -18,13 +19,10 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import multiprocessing
 import os
 import stat
 import time
 from collections.abc import Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,11 +31,12 @@ import pandas as pd
 
 from fieldkit.core.atomic import TEMP_MARK
 from fieldkit.core.errors import FieldkitError, IngestError
+from fieldkit.core.executor import Executor, SerialExecutor, executor_from_options
 from fieldkit.core.files import file_kind
 from fieldkit.core.run import QualityFlag
 from fieldkit.ingest.pipeline import IngestOptions, IngestReport, ingest_path, source_digest
 from fieldkit.recording.channelmap import ChannelMap
-from fieldkit.store.runstore import RunStore
+from fieldkit.store.runstore import RunStore, worker_store
 
 logger = logging.getLogger("fieldkit.ingest")
 
@@ -209,25 +208,9 @@ def remove_stale_temps(store: RunStore) -> tuple[list[Path], int]:
     return removed, sum(sizes.get(p, 0) for p in removed)
 
 
-_STORES: dict[str, RunStore] = {}
-
-
-def _ingest_in_worker(
-    path: str, store_root: str, channel_map: ChannelMap | str | Path | None, options: IngestOptions
-) -> IngestReport:
-    store = _STORES.get(store_root)
-    if store is None:
-        store = _STORES[store_root] = RunStore(store_root)
-    return ingest_path(path, store, channel_map, options=options)
-
-
-def _progress(total: int, enabled: bool | None) -> Any:
-    from fieldkit.core.progress import progress_bar
-
-    return progress_bar(total, "ingest", unit="run", enabled=enabled)
-
-
-def _note(bar: Any, done: int, total: int, report: IngestReport) -> None:
+def progress_note(bar: Any, done: int, total: int, report: IngestReport) -> None:
+    """Show one finished recording: a step of ``bar`` (its status and name beside it), or
+    without a bar a log line on logger ``fieldkit.ingest`` (a warning when it failed)."""
     if bar is not None:
         bar.update(1)
         bar.set_postfix_str(f"{report.status} {Path(report.source).name}", refresh=False)
@@ -260,7 +243,7 @@ def ingest_directory(
         Ingest options.
     workers
         Worker processes; None uses every core (at most one per recording), 1 ingests in
-        this process.
+        this process (:func:`fieldkit.core.executor.executor_from_options`).
     progress
         Show a progress bar; None shows one when stderr is a terminal (log lines otherwise).
 
@@ -270,45 +253,13 @@ def ingest_directory(
         Reports in the order of :func:`find_recordings`. ``n_failed`` is what the CLI
         exits with.
     """
-    opt = options or IngestOptions()
-    if isinstance(channel_map, str | Path):
-        channel_map = ChannelMap.load(channel_map)  # parsed once, errors before any work
-    paths, ignored = scan_recordings(directory)
-    removed, removed_bytes = remove_stale_temps(store)
-    t0 = time.perf_counter()
-    bar = _progress(len(paths), progress)
-    done: dict[Path, IngestReport] = {}
-    try:
-        # Unchanged recordings are skipped here, by hash, before any worker starts.
-        todo = []
-        for p in paths:
-            report = None if opt.force else _skip_report(p, store)
-            if report is None:
-                todo.append(p)
-            else:
-                done[p] = report
-                _note(bar, len(done), len(paths), report)
-        n_workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
-        if n_workers <= 1:
-            for p in todo:
-                done[p] = ingest_path(p, store, channel_map, options=opt)
-                _note(bar, len(done), len(paths), done[p])
-        else:
-            done.update(_run_pool(todo, store, channel_map, opt, n_workers, bar, len(paths)))
-    finally:
-        if bar is not None:
-            bar.close()
-    return BatchReport(
-        [done[p] for p in paths],
-        time.perf_counter() - t0,
-        n_workers,
-        ignored,
-        removed,
-        removed_bytes,
-    )
+    with executor_from_options(workers=workers) as executor:
+        return ingest_on(
+            executor, directory, store, channel_map, options=options, progress=progress
+        )
 
 
-def _skip_report(path: Path, store: RunStore) -> IngestReport | None:
+def skip_report(path: Path, store: RunStore) -> IngestReport | None:
     """The ``skipped`` report of a recording the store holds unchanged, else None."""
     t0 = time.perf_counter()
     try:
@@ -328,43 +279,127 @@ def _skip_report(path: Path, store: RunStore) -> IngestReport | None:
     )
 
 
-def _run_pool(
-    paths: Sequence[Path],
+@dataclass(frozen=True)
+class IngestItem:
+    """One recording to ingest into the store at ``store_root``."""
+
+    path: str
+    store_root: str
+    channel_map: ChannelMap | None = None
+    options: IngestOptions | None = None
+
+    def __str__(self) -> str:
+        return f"recording {self.path}"
+
+
+def ingest_task(item: IngestItem) -> IngestReport:
+    """Ingest one recording (:func:`fieldkit.ingest.ingest_path`; never raises for a bad
+    recording, which gets a ``failed`` catalog row instead).
+
+    Idempotent: a re-run after the worker died finds the run in the store (``skipped``)
+    or, if the first attempt was killed before its catalog commit, writes it again over the
+    same path.
+    """
+
+    return ingest_path(
+        item.path, worker_store(item.store_root), item.channel_map, options=item.options
+    )
+
+
+def ingest_on(
+    executor: Executor | None,
+    recordings: str | Path | Sequence[str | Path],
     store: RunStore,
-    channel_map: ChannelMap | str | Path | None,
-    opt: IngestOptions,
-    n_workers: int,
-    bar: Any,
-    total: int,
-) -> dict[Path, IngestReport]:
+    channel_map: ChannelMap | str | Path | None = None,
+    *,
+    options: IngestOptions | None = None,
+    progress: bool | None = None,
+) -> BatchReport:
+    """Ingest recordings into ``store``, one task per recording on ``executor``; one bad
+    recording never stops the batch.
+
+    Unchanged recordings are skipped here, by hash, before any task starts; a recording
+    whose worker died on every attempt is reported ``failed`` (with a catalog row).
+
+    Parameters
+    ----------
+    executor
+        Where the recordings are ingested (None: this process). A single recording to
+        ingest runs in this process when the executor is a local pool
+        (:meth:`~fieldkit.core.executor.Executor.for_tasks`).
+    recordings
+        A directory (searched as by :func:`fieldkit.ingest.find_recordings`) or the
+        recordings themselves.
+    store
+        The run store (its path must be reachable from the workers).
+    channel_map
+        Channel map for foreign recordings (parsed here once, errors before any work), or
+        None.
+    options
+        Ingest options.
+    progress
+        Show a progress bar; None shows one when stderr is a terminal (log lines on logger
+        ``fieldkit.ingest`` otherwise).
+
+    Returns
+    -------
+    BatchReport
+        Reports in the order of the recordings (sorted, for a directory). ``n_failed`` is
+        what the CLI exits with.
+    """
+    from fieldkit.core.progress import progress_bar
+    from fieldkit.recording.channelmap import ChannelMap
+
+    opt = options or IngestOptions()
+    if isinstance(channel_map, str | Path):
+        channel_map = ChannelMap.load(channel_map)
+    ignored: list[Ignored] = []
+    if isinstance(recordings, str | Path):
+        paths, ignored = scan_recordings(recordings)
+    else:
+        paths = [Path(p) for p in recordings]
+    # The catalog is read and written here through a store opened in this thread: an SQLite
+    # connection belongs to the thread that opened it, and ``store`` may be another's.
+    here = RunStore(store.root)
+    base = executor or SerialExecutor()
+    removed, removed_bytes = remove_stale_temps(here)
+    t0 = time.perf_counter()
+    root = str(store.root.absolute())
     done: dict[Path, IngestReport] = {}
-    offset = total - len(paths)  # recordings already reported (skipped)
-    pending: list[Path] = list(paths)
-    # "spawn": workers start clean (no inherited SQLite handles or threads), the same on
-    # every platform.
-    ctx = multiprocessing.get_context("spawn")
-    for attempt in range(2):  # a worker that dies takes its pool with it: retry once
-        if not pending:
-            break
-        with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as pool:
-            futures: dict[Future[IngestReport], Path] = {
-                pool.submit(_ingest_in_worker, str(p), str(store.root), channel_map, opt): p
-                for p in pending
-            }
-            for fut in as_completed(futures):
-                p = futures[fut]
-                try:
-                    report = fut.result()
-                except BrokenProcessPool:
-                    continue
+    bar = progress_bar(len(paths), "ingest", unit="run", enabled=progress)
+    try:
+        todo: list[Path] = []
+        # Only a store that holds runs can skip a recording (and only then is each hashed).
+        may_skip = not opt.force and bool(here.catalog.rows(status="ok"))
+        for p in paths:
+            report = skip_report(p, here) if may_skip else None
+            if report is None:
+                todo.append(p)
+            else:
                 done[p] = report
-                _note(bar, offset + len(done), total, report)
-        pending = [p for p in pending if p not in done]
-        if pending and attempt == 0:
-            logger.warning("ingest: a worker died; retrying %d recordings", len(pending))
-    for p in pending:
-        message = f"{p}: the ingest worker died twice on this recording"
-        store.record_failure(p.absolute(), message)
-        done[p] = IngestReport(str(p.absolute()), "failed", error=message)
-        _note(bar, offset + len(done), total, done[p])
-    return done
+                progress_note(bar, len(done), len(paths), report)
+
+        def finished(i: int, report: IngestReport) -> None:
+            done[todo[i]] = report
+            progress_note(bar, len(done), len(paths), report)
+
+        def died(i: int, why: str) -> IngestReport:
+            path = todo[i].absolute()
+            message = f"{path}: ingest: {why}"
+            here.record_failure(path, message)
+            return IngestReport(str(path), "failed", error=message)
+
+        ex = base.for_tasks(len(todo))
+        items = [IngestItem(str(p.absolute()), root, channel_map, opt) for p in todo]
+        ex.map(ingest_task, items, on_result=finished, on_died=died)
+    finally:
+        if bar is not None:
+            bar.close()
+    return BatchReport(
+        [done[p] for p in paths],
+        time.perf_counter() - t0,
+        base.workers_for(len(todo)),
+        ignored,
+        removed,
+        removed_bytes,
+    )

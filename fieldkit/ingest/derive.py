@@ -1,21 +1,11 @@
 """The paper's signals derived from calibrated channels.
 
-Frames and signs follow :mod:`fieldkit.core.signals` and ROS (REP 103): the IMU's body
-frame is x forward, y left, z up; the world frame is z up. A rotation about body y by a
-positive angle dips the nose (positive pitch, "the rear lifts"); a rotation about body x
-by a positive angle lifts the left side (positive roll) - both as Eq. (5) defines them.
-
-* :func:`vertical_acceleration`: body vertical acceleration at the centre of mass, gravity
-  and tilt removed. The IMU measures specific force ``f = a - g_vec`` in the body frame;
-  rotated into the world frame by the orientation quaternion, ``a_z = f_z,world - g``.
-* :func:`pitch_roll`: pitch and roll angles from the orientation quaternion.
-* :func:`derivative`: filtered differentiation (Savitzky-Golay, polynomial order
-  :data:`SG_POLYORDER` over :data:`SG_WINDOW_S`), used for pitch and roll angular
-  acceleration from the gyro and for strut velocities from the displacement sensors.
-  At 200 Hz the window is 11 samples; the gain matches ``j*2*pi*f`` within 1 % up to
-  9.1 Hz and falls to -3 dB at 23.4 Hz (:func:`derivative_response` computes it). The body
-  modes (0.7-4.1 Hz) lie well inside; sensor noise above ~25 Hz is not amplified.
-* :func:`distance`: distance travelled from ground speed (trapezoidal rule).
+Frames and signs follow :mod:`fieldkit.core.signals` and ROS REP 103 (body x forward, y
+left, z up; positive pitch dips the nose, positive roll lifts the left side, as Eq. (5)):
+:func:`vertical_acceleration` [m/s^2] (gravity and tilt removed with the orientation),
+:func:`pitch_roll` [rad], :func:`derivative` (Savitzky-Golay, :data:`SG_POLYORDER` over
+:data:`SG_WINDOW_S`; its gain is :func:`derivative_response`) and :func:`distance` [m].
+The derivations and the differentiator's band: ``docs/ingest.md``.
 """
 
 from __future__ import annotations
@@ -25,9 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import integrate, signal
 
 from fieldkit.core.errors import IngestError
-
-G_MPS2 = 9.80665
-"""Standard gravity [m/s^2] (the IMU's specific force at rest is +G_MPS2 along world z)."""
+from fieldkit.sensors.analog import G_MPS2
 
 SG_WINDOW_S = 0.055
 """Length of the Savitzky-Golay differentiating window [s] (11 samples at 200 Hz)."""

@@ -1,36 +1,13 @@
 """One recording in, one calibrated :class:`~fieldkit.core.run.Run` out, into the store.
 
 :func:`recording_to_run` is the pure part (a :class:`~fieldkit.recording.model.Recording`
-to a run with quality flags); :func:`ingest_path` adds the file handling: hash the source
-(read-only), skip it when the store already holds these bytes ingested by this fieldkit
-version, decode, convert, store atomically, and record any failure in the catalog instead
-of raising, so that one bad recording never stops a batch.
-
-Order of work in :func:`recording_to_run` (the module docstrings of :mod:`.timebase`,
-:mod:`.derive` and :mod:`.quality` hold the details):
-
-1. every stream on the common clock (``time_base`` ``"header"`` or ``"log"``), cleaned
-   (duplicates dropped, order restored) and analysed (rate, jitter, gaps, clock offset);
-2. the run's time origin: the first IMU sample once every required stream has started;
-   its end: when the first required stream ends;
-3. the IMU at its own rate: body vertical acceleration (gravity and tilt removed with the
-   orientation), pitch and roll, pitch and roll rates (body rates to ZYX Euler rates);
-   then resampled to the analysis rate (default :data:`ANALYSIS_RATE_HZ`);
-4. the DAQ volts calibrated to SI with the recording's calibration, resampled with
-   anti-aliasing; strut-top accelerations less the gravity component along the strut;
-   deflection from the displacement reading less its static value;
-5. derived: pitch and roll angular acceleration and strut velocities by filtered
-   differentiation, distance from speed;
-6. quality flags (saturation, out-of-range volts, dropouts, duplicate, backward or
-   outlying stamps, NaN or inf samples, speed band, truncation, the reader's notes).
-
-Hostile input is bounded before anything is allocated: stamps far outside their stream's
-bulk are dropped (:func:`.timebase.clean_stamps`), and a grid longer than the IMU's message
-count can support (:data:`.timebase.MAX_ROWS_PER_SAMPLE` rows per message) is refused. NaN
-and inf samples are flagged per channel with their share and bridged from their neighbours
-(:func:`.quality.fill_nonfinite`), so they never spread through the filters; a channel
-without any finite sample stays NaN and makes the run unusable. Run ids, campaigns and
-controllers read from a file are validated (:func:`fieldkit.store.validate_run_name`).
+to a run with quality flags): streams on one clock (:mod:`.timebase`), the IMU's body
+signals, the DAQ volts calibrated to SI, everything resampled to :data:`ANALYSIS_RATE_HZ`,
+derived signals (:mod:`.derive`) and quality flags (:mod:`.quality`). :func:`ingest_path`
+adds the file handling: hash the source, skip bytes already ingested by this version,
+store atomically, and record a failure in the catalog instead of raising, so one bad
+recording never stops a batch. Hostile input is bounded before anything is allocated.
+The order of work and the bounds: ``docs/ingest.md``.
 """
 
 from __future__ import annotations

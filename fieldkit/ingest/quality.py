@@ -1,10 +1,9 @@
 """Quality flags of an ingested run.
 
-Each check returns :class:`~fieldkit.core.run.QualityFlag` objects. Severity says what a flag
-means for analysis: ``"info"`` (noted, harmless), ``"warning"`` (usable with care) and
-``"error"`` (the run is not usable for comparisons; :attr:`fieldkit.core.run.Run.usable` is
-False). The thresholds live in :class:`QualityThresholds`; each default is stated with
-its reason there.
+Each check returns :class:`~fieldkit.core.run.QualityFlag` objects with a severity:
+``"info"`` (noted, harmless), ``"warning"`` (usable with care) or ``"error"`` (not usable
+for comparisons: :attr:`fieldkit.core.run.Run.usable` is False). The thresholds, each with
+its reason, are :class:`QualityThresholds`. See ``docs/ingest.md``.
 """
 
 from __future__ import annotations

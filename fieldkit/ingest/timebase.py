@@ -1,39 +1,13 @@
 """One time base for every stream: clock offsets, jitter, gaps, duplicates, resampling.
 
-Every stream of a recording carries two clocks per message (integer ns): the header stamp
-(the sensor's or DAQ's own clock: regular, but each device may run on its own epoch) and
-the log time (the recorder's clock: common to all streams, but with transport jitter).
-
-Time base (``time_base``):
-
-``"header"`` (default)
-    Use the header stamps, which sample regularly, on the assumption that the devices share
-    one synchronised clock (one DAQ, or devices synchronised by PTP/NTP). Each stream's
-    offset against the log clock, the median of ``log - stamp``, is measured; it holds the
-    transport latency and, for block streams, the block length (10 ms for the DAQ). When
-    two streams' offsets differ by more than :data:`CLOCK_TOLERANCE_S`, more than latency
-    and batching explain, their clocks were not synchronised: the stream is moved onto the
-    reference stream's (the IMU's) clock by the difference, and the flags say so.
-``"log"``
-    Use the log times as they are (for devices whose stamps are unusable).
-
-Stamps are cleaned before use: exact duplicates are dropped (the first is kept), a stream
-that steps backwards is put in time order, and both are reported. Stamps far outside the
-bulk of their stream (a stamp days early or a year late, a flipped bit) are outliers: the
-stream's ``n`` samples at its median step ``d`` support a span of ``S = n d``, and a stamp
-farther than ``S`` plus :data:`OUTLIER_MARGIN_S` from the stream's median stamp cannot
-belong to it. Outliers are dropped and reported, so that one bad stamp never stretches the
-run's grid across the gap. Gaps longer than
-``gap_factor`` nominal periods are reported as dropouts; resampling bridges them by linear
-interpolation and the quality flags say so.
-
-Resampling (:func:`resample_to_grid`): each stream is first interpolated (linearly) onto a
-uniform grid at its own nominal rate, aligned with the run's time origin, then resampled
-to the analysis rate with :func:`scipy.signal.resample_poly` through the anti-aliasing FIR
-of :func:`antialias_taps`: Kaiser window, >= :data:`STOPBAND_ATTENUATION_DB` dB attenuation
-from the lower of the two Nyquist frequencies up, pass band flat (ripple < 0.1 %) to
-:data:`PASSBAND_FRACTION` of it. At the default analysis rate of 200 Hz: flat to 80 Hz,
->= 60 dB from 100 Hz.
+Each message carries a header stamp (the device's clock) and a log time (the recorder's),
+both in integer ns. ``time_base="header"`` (default) uses the stamps and moves a stream
+whose offset to the reference (IMU) clock differs by more than :data:`CLOCK_TOLERANCE_S`
+onto that clock; ``"log"`` uses the log times. Stamps are cleaned first (duplicates,
+backward steps, outliers, :func:`clean_stamps`), gaps are reported, and
+:func:`resample_to_grid` puts each stream on the analysis grid through the anti-aliasing
+FIR of :func:`antialias_taps`. The clock model, the outlier rule and the filter:
+``docs/ingest.md``.
 """
 
 from __future__ import annotations
@@ -136,7 +110,7 @@ class CleanStamps:
     correction_ns: int = 0
     """Added to the header stamps to reach the reference clock [ns]."""
     n_outliers: int = 0
-    """Samples dropped as outliers (see the module docstring)."""
+    """Samples dropped as outliers (the rule: ``docs/ingest.md``)."""
     outlier_offset_s: float = 0.0
     """Largest distance of a dropped outlier from the median stamp [s]."""
 
@@ -190,7 +164,7 @@ def outliers(t_ns: NDArray[np.int64], margin_s: float = OUTLIER_MARGIN_S) -> NDA
     """Which of strictly increasing stamps lie outside the span their count supports.
 
     A stamp is an outlier when it is farther from the median stamp than ``n`` times the
-    median step plus ``margin_s`` [s] (see the module docstring). Fewer than three stamps
+    median step plus ``margin_s`` [s] (``docs/ingest.md``). Fewer than three stamps
     have no bulk to compare with: none is an outlier.
     """
     out = np.zeros(t_ns.size, dtype=bool)
@@ -242,7 +216,7 @@ def clean_stamps(
     )
 
 
-def nominal_rate_hz(t_ns: NDArray[np.int64], *, topic: str = "") -> float:
+def _nominal_rate_hz(t_ns: NDArray[np.int64], *, topic: str = "") -> float:
     """Nominal sample rate from the median step of strictly increasing stamps [Hz]."""
     if t_ns.size < 2:
         raise IngestError(f"topic {topic!r}: fewer than two samples, no rate can be found")
@@ -255,7 +229,7 @@ def analyse(
 ) -> StreamTiming:
     """Rate, jitter and gaps of a cleaned stream; times relative to ``origin_ns``."""
     t = clean.t_ns
-    rate = nominal_rate_hz(t, topic=topic)
+    rate = _nominal_rate_hz(t, topic=topic)
     period = 1e9 / rate
     steps = np.diff(t).astype(np.float64)
     is_gap = steps > gap_factor * period

@@ -1,101 +1,12 @@
-"""Active actuators: the ideal force source, and the HPS oil-charging valve of Fig. 1 / Eq. (6).
+"""Active actuators: the ideal force source and the oil-charging valve of Fig. 1 / Eq. (6).
 
-Two models, selected by name (``ACTUATORS``):
-
-``"ideal"``
-    A force source in parallel with each strut: delivered force = commanded force, no
-    limit, no lag. This is what the paper's simulation appears to assume (README,
-    "Readings of the paper").
-
-``"valve"`` (default)
-    The active system of Fig. 1 as the paper describes it (section 2.1.1): there is no
-    separate actuator cylinder. The proportional lift valve (7), fed through the
-    differential pressure reducing valve (9), charges oil into the strut's rodless-chamber
-    line through the adjustable throttle valve (5); the proportional drop valve (6)
-    discharges it to tank. The active system changes the oil volume in the strut. Eq. (6),
-    ``K_q*x_v = A_p*dx_p/dt``, says exactly that: the valve flow sets the rate of an
-    active piston displacement. Per corner:
-
-    * state ``x_p`` [m] = injected oil volume / ``A_p`` (``A_p = A1``, the rodless chamber
-      the oil enters; ``ActuatorParams.flow_area_m2``), and the spool opening ``s`` in
-      [-1, 1] (+ lift valve, - drop valve) following its command with a first-order lag;
-    * valve flow ``Q = s*Q_max*g`` (:func:`valve_flow`), ``dx_p/dt = Q/A1``
-      (``Q_max/A1`` = 0.157 m/s at 60 L/min);
-    * strut force ``F(x_L + x_p, x_L' + lam*x_p')`` with Eq. (1)'s gas spring and
-      quadratic losses: the injected oil compresses the gas exactly like a piston
-      compression ``x_p`` would. With ``lam = 1`` (default, ``injection_side="cylinder"``)
-      the oil enters on the cylinder side of the damping orifices and must pass them to
-      reach the accumulator, so the losses see the total flow ``A1*(x_L' + x_p')``; with
-      ``lam = 0`` (``"accumulator"``) it enters at the accumulator node and the losses see
-      only the piston's own flow. With ``s = 0`` and ``x_p = 0`` the strut is exactly the
-      passive one.
-    * delivered active force ``f = F(x_L + x_p, x_L' + lam*x_p') - F(x_L, x_L')`` (logged
-      as ``act_force_*``); the chamber pressure the sensor sees is the total strut force
-      over A1.
-
-Orifice placement, checked against the paper (the figure itself is not in the text we
-have): the lift path is "(9), (7) and the adjustable throttle valve (5), entering the
-rodless chamber", and the drop path runs "from the hydraulic cylinder to the drop valve
-(6)", i.e. the drop valve taps the cylinder side. Throttles (4, 5) are the damping valves
-between cylinder and accumulator (2.1.1). Eq. (1) puts its dominant orifice term on the
-rod-chamber flow ``Q2 = A2*x_L'`` through the proportional valve (2) plus a throttle
-(``A_m1 + A_m2``), and only the small port term on ``Q3``. So the text is consistent with
-the default reading (oil charged and drained at the cylinder, damping on the total flow)
-for the drop path and ambiguous for the lift path; Eq. (1)'s split of the flows argues that
-part of the damping stays on the piston velocity. ``injection_side`` makes the choice
-explicit; both limiting cases are implemented and tested.
-
-Valve limits (:func:`valve_flow`), each continuous in the port pressure (no switching, so
-no chattering):
-
-* pressure compensation: the reducing valve (9) holds the drop across the lift valve at
-  the compensator margin ``dp_c``, so ``Q = s*Q_max`` independent of load while the port
-  pressure ``p`` is below ``Ps - dp_c``. Above that the compensator is fully open and the
-  valve sees only ``Ps - p``: orifice law, ``Q = s*Q_max*sqrt((Ps - p)/dp_c)``, zero at
-  ``p >= Ps`` (a load-holding check valve stops reverse flow). The drop valve is read as
-  compensated the same way against tank: ``Q = s*Q_max*sqrt((p - p_tank)/dp_c)`` below
-  ``p_tank + dp_c``, zero at tank pressure.
-* the overflow valve (8) is read as the pump-line relief (its place in a lift/drop
-  circuit, listed with the supply-side reducing valve): it holds the supply at
-  ``Ps <= 250 bar`` (``ActuatorParams`` rejects a higher ``Ps``), so the active system
-  can never raise the chamber pressure above ``Ps``. It does not connect to the chamber:
-  pressure peaks from the road are the passive strut's (Eq. 1 has no relief), which keeps
-  the passive strut exact.
-* the port pressure depends on ``Q`` itself when the oil passes the damper
-  (``lam = 1``: ``p = (S + F_gas + F_c(x_L' + Q/A1))/A1``); :func:`port_flow` solves
-  that scalar monotone equation by bisection, only when a limit is active.
-
-Valve driver (command path, :func:`driver_command`): controllers output a force command
-[N] (``fieldkit.control.kernels``). The driver, at each control tick, wants the delivered
-force ``f_gas + c_inc*x_p'`` to reach the command with the time constant ``tau_drv``:
-``f_gas = F_gas(x_L + x_p) - F_gas(x_L)`` is the force the injected oil already gives,
-``c_inc = lam*2*c2*|x_L'|`` the incremental damping the new flow meets, so::
-
-    x_p'* = (f_cmd - f_gas) / (k_lin*tau_drv + c_inc),   s_cmd = clip(A1*x_p'*/Q_max, -1, 1)
-
-With ``c_inc = 0`` (strut at rest, or ``lam = 0``) this is the proportional position loop
-``x_p'* = (x_p* - x_p)/tau_drv`` on the target ``x_p* = f_cmd/k_lin`` (k_lin = 84.9 kN/m,
-the gas spring's linearised stiffness). The ``c_inc`` term keeps a small command a small
-force while the strut moves: without it a 100 N command would push its flow through the
-damper's ~60 kN s/m incremental damping and deliver kN. The linearised delivered force is
-``f_gas + c_inc/(k_lin*tau_drv + c_inc)*(f_cmd - f_gas)``, between ``f_gas`` and the
-command, never beyond it. ``tau_drv`` = 60 ms = 2x the spool lag: the position loop with
-the 30 ms spool is then a second-order loop with damping ratio 0.5*sqrt(tau_drv/tau_s) =
-0.71. A zero command with ``x_p = 0`` gives ``s_cmd = 0`` exactly: the valve stays closed
-and the strut passive. The driver reads the displacement sensor (``x_L``, its rate) and its
-own injected volume ``x_p`` (true values in the model).
-
-Stroke: the cylinder stroke is taken as 300 mm with the ride height at mid-stroke (the
-displacement sensor spans 0-1000 mm, so it covers it). The driver keeps the active
-displacement within ``|x_p| <= x_p_max`` = 100 mm, leaving >= 50 mm each side for the
-dynamic deflection, and stops lifting as the gas compression ``x_L + x_p`` approaches the
-gas spring's bump stop (``HpsParams.max_compression_m``): the spool command is scaled down
-linearly over the last 10 mm before each limit (soft stop; ``x_p`` may pass its limit by at
-most about ``v_max*tau_s`` = 5 mm while the spool closes).
-
-Valve voltage ``24*s`` [V] (signed, + lift, - drop), hydraulic (pump) power ``Ps*Q`` on
-lift and 0 on drop.
-"""
+``"ideal"``: delivered force = commanded force, no limit, no lag. ``"valve"`` (default):
+the lift and drop valves charge oil into the strut's own line; each corner carries the
+injected displacement ``x_p`` [m] (``A1*dx_p/dt = Q``, Eq. 6), the strut force is Eq. (1)
+at ``x_L + x_p``, and the flow is pressure-compensated and bounded by the rated flow, the
+supply pressure and the stroke. With the valve closed the strut is exactly passive. The
+compiled functions here are called by :mod:`fieldkit.sim.engine`; the model, its limits
+and the driver law are derived in ``docs/plant.md`` ("The actuator")."""
 
 from __future__ import annotations
 
@@ -105,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from fieldkit.core.errors import unknown_name
+from fieldkit.core.signals import ACTUATORS
 from fieldkit.plant.params import ActuatorParams, HpsParams
 from fieldkit.plant.strut import (
     SP_C2_COMP,
@@ -120,8 +32,8 @@ ACT_IDEAL = 0
 """Kind code of the ideal force actuator."""
 ACT_VALVE = 1
 """Kind code of the oil-charging valve model."""
-ACTUATORS: dict[str, int] = {"ideal": ACT_IDEAL, "valve": ACT_VALVE}
-"""Actuator models by name."""
+_KIND_CODES: dict[str, int] = {"ideal": ACT_IDEAL, "valve": ACT_VALVE}
+"""Kind code of each of :data:`fieldkit.core.signals.ACTUATORS`."""
 
 # layout of the packed actuator parameter vector
 AP_QMAX = 0
@@ -160,7 +72,7 @@ SOFT_STOP_M = 0.010
 def actuator_kind(name: str) -> int:
     """Kind code of the actuator model ``name`` ("ideal" or "valve")."""
     try:
-        return ACTUATORS[name]
+        return _KIND_CODES[name]
     except KeyError:
         raise unknown_name("actuator model", name, list(ACTUATORS)) from None
 
@@ -242,8 +154,8 @@ def driver_command(
     f_cmd: float, x_l: float, v_l: float, x_p: float, sp: Packed, ap: Packed
 ) -> float:
     """Spool command in [-1, 1] for the force command ``f_cmd`` [N] at piston compression
-    ``x_l`` [m], its rate ``v_l`` [m/s] and active displacement ``x_p`` [m] (module
-    docstring, "Valve driver")."""
+    ``x_l`` [m], its rate ``v_l`` [m/s] and active displacement ``x_p`` [m]
+    (``docs/plant.md``, "Valve driver")."""
     # force the charged oil already gives (exactly 0 with nothing charged: skip the powers)
     f_gas = 0.0 if x_p == 0.0 else gas_force_dynamic(x_l + x_p, sp) - gas_force_dynamic(x_l, sp)
     c2 = 0.5 * (sp[SP_C2_COMP] + sp[SP_C2_EXT])

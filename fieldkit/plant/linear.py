@@ -1,20 +1,10 @@
 """The 7-DOF sprayer linearised about static equilibrium (Eqs. 1-5), for controller design.
 
-State order (14), SI units, deviations from static equilibrium (z positive up, sign
-conventions of :mod:`fieldkit.core.signals`)::
-
-    x = [z_b, phi, theta, zu_fl, zu_fr, zu_rl, zu_rr,        positions [m, rad, rad, m...]
-         z_b', phi', theta', zu_fl', zu_fr', zu_rl', zu_rr']  their rates
-
-Inputs: ``u`` = the four active forces FL..RR [N] (positive pushes the body up and the
-wheel down); road ``w = [q_fl, q_fr, q_rl, q_rr, q_fl', q_fr', q_rl', q_rr']`` [m, m/s].
-``x' = A x + B u + E w``.
-
-The strut is Eq. (1) linearised at ``xL = 0``: stiffness ``k = r*(ms*g)**2/(pa0*Va0)`` and
-the quadratic damper replaced by its statistically equivalent linear damper at an RMS
-strut velocity (:meth:`fieldkit.plant.params.HpsParams.linear_damping_Nspm`). The tyre is
-linear and always in contact (lift-off is a nonlinearity the engine handles).
-"""
+``x' = A x + B u + E w`` with the 14 states of :data:`STATE_NAMES` (deviations from static
+equilibrium, SI units, conventions of :mod:`fieldkit.core.signals`), the four active forces
+``u`` [N] and the road ``w`` (four heights [m], then their rates [m/s]). The strut is Eq. (1)
+linearised at ``xL = 0`` with its statistically equivalent linear damper; the tyre is linear
+and always in contact. Matrices: ``docs/plant.md`` ("The linear 7-DOF model")."""
 
 from __future__ import annotations
 
@@ -25,6 +15,7 @@ import pandas as pd
 from scipy.signal import cont2discrete
 
 from fieldkit.core.errors import ParameterError
+from fieldkit.core.signals import BODY_SIGNALS
 from fieldkit.plant.params import PlantParams
 
 STATE_NAMES: tuple[str, ...] = (
@@ -57,8 +48,6 @@ ROAD_NAMES: tuple[str, ...] = (
     "q_rr_rate",
 )
 """Road inputs [m] and [m/s]."""
-ACC_NAMES: tuple[str, ...] = ("body_acc", "pitch_acc", "roll_acc")
-"""Rows of the acceleration output (``C_acc``): [m/s^2], [rad/s^2], [rad/s^2]."""
 
 
 @dataclass(frozen=True)
@@ -134,7 +123,8 @@ class LinearModel:
     state_names: tuple[str, ...] = STATE_NAMES
     input_names: tuple[str, ...] = INPUT_NAMES
     road_names: tuple[str, ...] = ROAD_NAMES
-    acc_names: tuple[str, ...] = ACC_NAMES
+    acc_names: tuple[str, ...] = BODY_SIGNALS
+    """Rows of the acceleration output (``C_acc``): [m/s^2], [rad/s^2], [rad/s^2]."""
 
     def modes(self) -> list[Mode]:
         """Modes of ``A`` sorted by natural frequency (one entry per complex pair)."""

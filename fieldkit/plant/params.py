@@ -1,22 +1,9 @@
 """Plant parameters: the HPS strut (Table 1), the sprayer (Table 2), the valve (Table 5).
 
 Every field carries its SI unit in its name or docstring. Values the paper misprints or
-leaves unpublished are set here, and the reading behind each is written beside it (see
-the README's "Readings of the paper").
-
-How the two masses of the paper fit together (Eq. 1 against Eq. 2)
--------------------------------------------------------------------
-Eq. (1) writes the strut's elastic force as ``ms*g*(pa0*Va0/(pa0*Va0 - ms*g*xL))**r`` with
-``ms = 2100 kg`` "the front wheel's sprung mass"; Eq. (2) moves a body of ``m_ts = 7600 kg``
-on four struts, i.e. a static share of ``m_ts*g/4 = 18.6 kN`` per strut (``a = b``), not
-``ms*g = 20.6 kN``. Reading chosen: ``ms*g`` is the load the gas spring is charged for and
-sets the shape of its curve (stiffness ``k = r*(ms*g)**2/(pa0*Va0)`` = 84.9 kN/m, and the
-progressive hardening); the levelling valves of an HPS set the oil volume so that the body
-sits at its ride height under its actual static share. The model therefore works in
-deviations from static equilibrium: the strut's dynamic force is
-``F_s(xL) - F_s(0) + F_c(xL_dot)`` on top of the static share (``xL = 0`` at ride height),
-so the plant starts, and with no road stays, exactly at rest.
-"""
+leaves unpublished are set here with the reading beside each; the reasoning (the two
+masses of Eqs. 1-2, the misprinted areas, the calibrated values, the presets) is in
+``docs/plant.md`` ("Parameters")."""
 
 from __future__ import annotations
 
@@ -53,7 +40,7 @@ class HpsParams:
     """Hydraulic oil density rho [kg/m^3] (Table 1)."""
     charge_mass_kg: float = 2100.0
     """ms of Eq. (1) [kg]: the load ``ms*g`` the gas spring is charged for (Table 1, "front
-    wheel sprung mass"; see the module docstring for how it relates to the body mass)."""
+    wheel sprung mass"; how it relates to the body mass: ``docs/plant.md``)."""
     polytropic_index: float = 1.4
     """Gas polytropic index r [-] (Table 1)."""
     area_rodless_m2: float = 6.358e-3
@@ -88,19 +75,17 @@ class HpsParams:
     extension."""
     damper_linearisation_velocity_rms_mps: float = 0.127
     """RMS strut velocity [m/s] at which the quadratic damper is replaced by its
-    statistically equivalent linear damper for ``fieldkit.plant.linear`` (Gaussian velocity:
-    ``c_eq = c2 * E|v|^3 / E v^2 = 2*sqrt(2/pi) * c2 * sigma``). 0.127 m/s is the RMS strut
-    velocity of the passive ``paper`` plant on class D at 20 km/h (paper convention),
-    measured with :func:`fieldkit.sim.engine.simulate`."""
+    statistically equivalent linear damper for :mod:`fieldkit.plant.linear` (Gaussian
+    velocity: ``c_eq = 2*sqrt(2/pi) * c2 * sigma``): the RMS strut velocity of the passive
+    ``paper`` plant on class D at 20 km/h (paper convention)."""
     travel_m: float = 0.150
     """Cylinder travel either side of the ride height [m]: the 300 mm stroke with the ride
     height at mid-stroke that the actuator assumes (``ActuatorParams.
     max_active_displacement_m``; unpublished). Beyond it the end stops act."""
     end_stop_stiffness_npm: float = 5.0e6
     """Stiffness of the elastomer end stops [N/m] (assumed): 50 kN at 10 mm overlap. The
-    passive plant never reaches them on the paper's roads (largest deflection 56 mm on the
-    Table 4 roads); they bound what an active force can do with the stroke (an unbounded
-    stroke let the ideal-actuator LQR use 0.30 m)."""
+    passive plant does not reach them on the paper's roads; they bound what an active force
+    can do with the stroke."""
     max_compression_fraction: float = 0.8
     """Bump stop: the gas volume may shrink to ``1 - max_compression_fraction`` of Va0 at
     most [-]; beyond, Eq. (1)'s elastic force is held (the strut bottoms out). Eq. (1) is
@@ -365,8 +350,8 @@ class ActuatorParams:
     """First-order lag of the spool opening [s] (unpublished; ~30 ms is typical of a
     proportional valve of this size)."""
     force_area_m2: float = 4.768e-3
-    """Area [m^2] of the former Eq. (7) reading (``F_max = Ps*A2``); kept only as the
-    per-corner command saturation ``max_force_n`` the shipped controllers are tuned with."""
+    """A2 [m^2], the area of the per-corner command saturation ``max_force_n = Ps*A2`` the
+    shipped controllers are tuned with; not a limit of the valve model."""
     flow_area_m2: float = 6.358e-3
     """A_p of Eq. (6) [m^2]: the area the injected oil fills, the rodless chamber A1, so
     ``x_p = V/A1`` and ``dx_p/dt <= Q_max/A1`` = 0.157 m/s."""
@@ -454,19 +439,9 @@ class PlantParams:
 
 
 # --- presets -----------------------------------------------------------------------------
-# "paper": Tables 1, 2, 5 with the misprints corrected and the unpublished values
-# (Jp, Jr, orifice area; unsprung mass fixed at 300 kg) fitted by least squares on the log
-# errors of the six passive figures the paper publishes: Table 4 (the mean of the passive
-# class-D 20 km/h runs, road convention "paper", independent left/right tracks, the
-# roughness faded in over the first 2 s, 50 s, seeds 0-7) and Table 3 (the obstacle's ptp
-# over the first 10 s). Reproduce with ``fieldkit calibrate``
-# (``fieldkit.studies.calibrate_plant.calibrate_paper_preset``), which printed
-#     Jp = 15299 kg m^2, Jr = 28895 kg m^2, orifice area = 20.07 mm^2,
-#     RMS 1.490 / 1.518 / 0.392 (Table 4: 1.471 / 1.535 / 0.430; +1.3 / -1.1 / -8.7 %)
-#     ptp 7.575 / 4.551 / 2.220 (Table 3: 7.737 / 4.322 / 2.052; -2.1 / +5.3 / +8.2 %)
-# The two tables disagree on roll (see the calibrate module). The earlier fit to Table 4
-# alone, on roads that began with a step under the wheels, gave 14606 / 26781 / 22.31 mm^2;
-# independent notes found 15 500 / 26 000 / 21.5 mm^2.
+# "paper": Tables 1, 2, 5 with the misprints corrected; Jp, Jr and the orifice area are the
+# values ``fieldkit calibrate`` (fieldkit.studies.calibrate_plant.calibrate_paper_preset)
+# fits to the six passive figures of Tables 4 and 3 (docs/plant.md, "Presets").
 _PAPER = PlantParams(
     hps=HpsParams(orifice_area_m2=20.07e-6),
     sprayer=SprayerParams(pitch_inertia_kgm2=15299.0, roll_inertia_kgm2=28895.0),
@@ -476,11 +451,8 @@ _PAPER = PlantParams(
 )
 
 # "ordinary": a physically ordinary HPS sprayer of the same size, not fitted to anything:
-# the gas spring charged for the actual static share (ms = m_ts/4 = 1900 kg), a valve
-# orifice sized for a heave damping ratio of ~0.3 at typical strut velocity (60 mm^2 gives
-# c_eq ~ 7.6 kN s/m at 0.1 m/s RMS, against critical 2*sqrt(k*m) = 23 kN s/m), a pitch
-# radius of gyration of sqrt(a*b) (dynamic index 1: Jp = m*a*b = 40 200 kg m^2) and a roll
-# inertia of 20 000 kg m^2 (body ~6 000 plus a 24 m boom of ~450 kg).
+# the spring charged for the static share, a heave damping ratio near 0.3, dynamic index 1
+# in pitch (docs/plant.md, "Presets").
 _ORDINARY = PlantParams(
     hps=HpsParams(
         charge_mass_kg=1900.0, orifice_area_m2=60.0e-6, damper_linearisation_velocity_rms_mps=0.1

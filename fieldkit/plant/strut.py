@@ -1,20 +1,10 @@
 """The hydro-pneumatic strut force of Eq. (1), the cylinder's end stops, and the linearisation.
 
-Eq. (1) splits the strut force into the gas spring ``F_s`` and the flow losses ``F_c``::
-
-    F_s(xL) = ms*g * (pa0*Va0 / (pa0*Va0 - ms*g*xL))**r          # Eq. (1), elastic term
-    F_c(v)  = c2 * v * |v|,  c2 = c2_comp (v > 0) or c2_ext (v < 0)  # Eq. (1), loss terms
-
-with ``xL`` the piston compression [m] and ``v = xL'`` [m/s]. At the paper's fixed
-``Re = 2000`` every loss term (valve orifice, laminar pipe, accumulator port, local
-losses) is quadratic in ``v``; their coefficients are summed in
-:class:`fieldkit.plant.params.HpsParams`. The force returned here is the *dynamic* force
-on the body, ``F_s(xL) - F_s(0) + F_c(v)`` (static share carried by the levelled strut,
-see :mod:`fieldkit.plant.params`), positive up.
-
-The scalar functions are numba-compiled so the engine calls them from its loop; the
-``*_np`` wrappers take arrays and are for plain Python use and tests.
-"""
+``F = F_s(xL) - F_s(0) + F_c(xL')`` [N], positive up: the gas spring's change from its
+static value plus the quadratic flow losses, with ``xL`` the piston compression [m]
+(deviations from static equilibrium). The scalar functions are numba-compiled for the
+engine's loop; :func:`strut_force` and :func:`strut_force_linear` take arrays. Derivation
+and the reading of the loss terms: ``docs/plant.md`` ("The strut, Eq. (1)")."""
 
 from __future__ import annotations
 

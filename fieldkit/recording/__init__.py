@@ -6,7 +6,8 @@
 * :class:`Recording` holds metadata, calibration and streams; nothing downstream knows the
   format it came from.
 
-The recording format is documented in ``recordings/README.md``.
+The recording format is documented in ``recordings/README.md``, the readers' design in
+``docs/recording.md``.
 """
 
 from fieldkit.recording.channelmap import ChannelMap, ImuMount

@@ -1,20 +1,11 @@
 """Vectorised decoding of many serialised ROS messages of one type at once.
 
-A per-message decoder (rosbags' ``deserialize_cdr``, mcap-ros2-support) spends its time in
-Python for every message. Messages on one topic almost always share one byte layout: the
-same ``frame_id``, the same channel names, the same sequence lengths. For such a batch the
-layout is planned once, from the first message, and every numeric field of every message is
-then read in one numpy operation on an ``(n_messages, size)`` byte matrix
-(``np.frombuffer``-style views, no per-message Python).
-
-The plan is checked, not trusted: every length prefix and every string of the first message
-must be byte-identical in all others, and the planned size must equal the payload size.
-Batches that fail the check are split by payload size and re-planned; what still fails is
-decoded message by message with rosbags (the independent reference the tests compare with).
-
-Both ROS 2 CDR (little-endian, 4-byte encapsulation header, alignment to the field size
-relative to the end of that header) and ROS 1 serialisation (packed, strings without NUL)
-are handled.
+Messages on one topic almost always share one byte layout, so the layout is planned once,
+from the first message (:func:`plan`), and every numeric field of every message is read in
+one numpy operation on an ``(n_messages, size)`` byte matrix. The plan is checked, not
+trusted: batches whose length prefixes, strings or sizes differ are split and planned
+again, and what still differs is decoded message by message with rosbags. ROS 2 CDR and
+ROS 1 serialisation are both handled. Design: ``docs/recording.md``.
 """
 
 from __future__ import annotations

@@ -277,27 +277,15 @@ def check_stamps(stream: Stream, source: str) -> list[ReadProblem]:
         if len(t) < 2:
             continue
         d = np.diff(t)
-        dup = np.flatnonzero(d == 0)
         back = np.flatnonzero(d < 0)
-        if back.size:
-            i = int(back[0]) + 1
-            problems.append(
-                ReadProblem(
-                    source,
-                    stream.topic,
-                    f"{back.size} non-monotonic {label} (time goes back by up to "
-                    f"{-int(d.min()) * 1e-6:.3f} ms)",
-                    f"row {i}, t = {int(t[i])} ns",
-                )
-            )
-        if dup.size:
-            i = int(dup[0]) + 1
-            problems.append(
-                ReadProblem(
-                    source,
-                    stream.topic,
-                    f"{dup.size} duplicate {label}",
-                    f"row {i}, t = {int(t[i])} ns",
-                )
-            )
+        dup = np.flatnonzero(d == 0)
+        gone_back = f"time goes back by up to {-int(d.min()) * 1e-6:.3f} ms"
+        for steps, what in (
+            (back, f"non-monotonic {label} ({gone_back})"),
+            (dup, f"duplicate {label}"),
+        ):
+            if steps.size:
+                i = int(steps[0]) + 1
+                where = f"row {i}, t = {int(t[i])} ns"
+                problems.append(ReadProblem(source, stream.topic, f"{steps.size} {what}", where))
     return problems

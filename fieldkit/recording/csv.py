@@ -26,6 +26,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from fieldkit.core import schema as _schema
+from fieldkit.core.atomic import NEW_FILE_MODE, atomic_path
 from fieldkit.core.errors import CalibrationError, RecordingError
 from fieldkit.core.files import read_bounded_text
 from fieldkit.core.schema import Error
@@ -48,7 +49,7 @@ TIME_COLUMN = "t_ns"
 """Name of the time column: header stamps [ns since the Unix epoch]."""
 
 
-def sidecar_path(path: str | Path) -> Path:
+def _sidecar_path(path: str | Path) -> Path:
     """The sidecar JSON of a CSV recording: ``<file>.json`` beside it."""
     p = Path(path)
     return p.with_name(p.name + ".json")
@@ -123,17 +124,13 @@ def write_csv(rec: Recording, path: str | Path) -> None:
         "calibration": rec.calibration.to_dict() if rec.calibration is not None else None,
         "streams": streams,
     }
-    tmp = target.with_name(f".{target.name}.tmp")
-    stmp = target.with_name(f".{target.name}.json.tmp")
-    try:
+    # the table is renamed into place first, then its sidecar (the inner block ends first)
+    with (
+        atomic_path(_sidecar_path(target), durable=False, mode=NEW_FILE_MODE) as stmp,
+        atomic_path(target, durable=False, mode=NEW_FILE_MODE) as tmp,
+    ):
         table.to_csv(tmp, index=True, index_label=TIME_COLUMN, float_format="%.17g")
         stmp.write_text(json.dumps(side, indent=1, sort_keys=True), encoding="utf-8")
-        tmp.replace(target)
-        stmp.replace(sidecar_path(target))
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        stmp.unlink(missing_ok=True)
-        raise
 
 
 def read_table(path: str | Path) -> pd.DataFrame:
@@ -208,7 +205,7 @@ def read_csv(path: str | Path) -> Recording:
         If the sidecar is missing (a foreign CSV needs a channel map) or does not match.
     """
     source = str(path)
-    side_file = sidecar_path(path)
+    side_file = _sidecar_path(path)
     if not side_file.exists():
         raise RecordingError(
             f"{source}: no sidecar {side_file.name}; a CSV from another logger needs a "

@@ -1,20 +1,14 @@
 """MCAP recordings: ROS 2 CDR messages, embedded ``ros2msg`` schemas, zstd/lz4 chunks.
 
-Layout of a fieldkit MCAP (see ``recordings/README.md``): the header (profile ``ros2``),
-the ``run`` metadata record and the ``calibration.json`` attachment first (so a truncated
-file keeps them), then chunks of messages in log-time order, then the summary (schemas,
-channels, statistics, chunk/attachment/metadata indexes) and the footer.
-
-Reading uses the mcap library's :class:`~mcap.stream_reader.StreamReader` for the record
-stream, but decodes chunk contents itself: a compiled scan of the decompressed records and
-one vectorised CDR decode per topic (:mod:`fieldkit.recording.cdr`) instead of a Python
-call per message. A file cut short yields its readable part, including the readable part of
-a chunk that was cut through. A damaged record does not end the walk when the summary's
-chunk index survives: the walk resumes at the next intact chunk it lists.
-
-Every length and offset read from the file is compared with the bytes left before it is
-used, and every chunk's declared uncompressed size is claimed from the file's
-:class:`~fieldkit.recording.budget.Budget` before it is decompressed.
+:func:`write_mcap` writes the header, the ``run`` metadata and the calibration attachment
+first (a truncated file keeps them), then the message chunks in log-time order, then the
+summary (``recordings/README.md``). :func:`read_mcap` walks the records with mcap's
+stream reader but decodes each chunk itself, one vectorised CDR decode per topic
+(:mod:`fieldkit.recording.cdr`). A cut file yields its readable part; a damaged record
+resumes the walk at the next chunk the summary lists; every length and offset is checked
+against the bytes left, and every chunk's size is claimed from the
+:class:`~fieldkit.recording.budget.Budget` before it is decompressed. Design:
+``docs/recording.md``.
 """
 
 from __future__ import annotations
@@ -40,14 +34,14 @@ from mcap.records import (
     Schema,
 )
 from numpy.typing import NDArray
-from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 from fieldkit._version import __version__
+from fieldkit.core.atomic import NEW_FILE_MODE, atomic_path
 from fieldkit.core.errors import CalibrationError, RecordingError
 from fieldkit.recording import budget, codec, schemas
 from fieldkit.recording._kernels import MESSAGE_PREFIX, OP_MESSAGE, scan_records
-from fieldkit.recording.mcap_writer import write_mcap_file
+from fieldkit.recording.mcap_writer import MAGIC, write_mcap_file
 from fieldkit.recording.model import (
     RUN_METADATA_NAME,
     ReadProblem,
@@ -59,8 +53,6 @@ from fieldkit.recording.model import (
 )
 from fieldkit.sensors.calibration import ATTACHMENT_NAME, MEDIA_TYPE, Calibration
 
-MAGIC = b"\x89MCAP0\r\n"
-"""The 8 bytes an MCAP file starts (and ends) with."""
 _OP_SCHEMA = 0x03
 _OP_CHANNEL = 0x04
 _COMPRESSION = ("zstd", "lz4", "none")
@@ -92,7 +84,6 @@ def write_mcap(
         )
     store = schemas.ros2_typestore()
     target = Path(path)
-    tmp = target.with_name(f".{target.name}.tmp")
     topics = list(rec.streams)
     msgtypes = list(dict.fromkeys(rec.streams[t].msgtype for t in topics))
     groups: list[tuple[int, NDArray[np.int64], NDArray[np.uint8]]] = []
@@ -108,23 +99,18 @@ def write_mcap(
         attachments.append(
             (ATTACHMENT_NAME, MEDIA_TYPE, rec.calibration.to_json().encode(), first or 0)
         )
-    try:
-        with tmp.open("wb") as fh:
-            write_mcap_file(
-                fh,
-                library=f"fieldkit {__version__}",
-                metadata=[(RUN_METADATA_NAME, encode_metadata(rec.metadata))],
-                attachments=attachments,
-                schemas=[(m, schemas.ros2_msgdef(m).encode()) for m in msgtypes],
-                channels=[(t, msgtypes.index(rec.streams[t].msgtype)) for t in topics],
-                groups=groups,
-                compression=compression,
-                chunk_size=chunk_size,
-            )
-        tmp.replace(target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_path(target, durable=False, mode=NEW_FILE_MODE) as tmp, tmp.open("wb") as fh:
+        write_mcap_file(
+            fh,
+            library=f"fieldkit {__version__}",
+            metadata=[(RUN_METADATA_NAME, encode_metadata(rec.metadata))],
+            attachments=attachments,
+            schemas=[(m, schemas.ros2_msgdef(m).encode()) for m in msgtypes],
+            channels=[(t, msgtypes.index(rec.streams[t].msgtype)) for t in topics],
+            groups=groups,
+            compression=compression,
+            chunk_size=chunk_size,
+        )
 
 
 @dataclass
@@ -599,23 +585,18 @@ def _topic_payloads(
 
 
 def _store_for(state: _State) -> Typestore:
-    store = schemas.ros2_typestore()
-    foreign = [
-        s
-        for s in state.schemas.values()
-        if s.encoding == "ros2msg" and s.name not in store.fielddefs
-    ]
-    if not foreign:
-        return store
-    fresh = schemas._register(get_typestore(Stores.ROS2_HUMBLE))  # keep the shared store clean
-    for s in foreign:
-        try:
-            schemas.register_schema(fresh, s.name, s.data.decode("utf-8", errors="replace"))
-        except RecordingError as err:
-            topics = [c.topic for c in state.channels.values() if c.schema_id == s.id]
-            for t in topics:
-                state.problem(f"unknown schema {s.name!r}: {err}", topic=t)
-    return fresh
+    topics: dict[int, list[str]] = {}
+    for c in state.channels.values():
+        topics.setdefault(c.schema_id, []).append(c.topic)
+    return schemas.typestore_for(
+        False,
+        [
+            (s.name, s.data.decode("utf-8", errors="replace"), topics.get(s.id, []))
+            for s in state.schemas.values()
+            if s.encoding == "ros2msg"
+        ],
+        lambda topic, what: state.problem(what, topic=topic),
+    )
 
 
 def _streams(state: _State) -> dict[str, Stream]:

@@ -1,14 +1,11 @@
 """Writing MCAP files with the message records built by numpy, not one Python call each.
 
-mcap's :class:`~mcap.writer.Writer` spends ~20 us of Python per message (record building,
-chunk and index bookkeeping): 0.8 s for a 50 s run of 37 000 messages. Here every
-topic's payloads are one byte matrix already (:func:`fieldkit.recording.codec.encode_stream`),
-so the Message records of a whole run are laid out at once: a header row per message
-(opcode, length, channel id, sequence, log and publish time) and its payload, scattered
-into one buffer in log-time order by a compiled loop, then cut into chunks. Everything
-else (header, schemas, channels, metadata, attachment, chunk and message indexes,
-statistics, summary offsets, footer) is written with mcap's own record classes, in the
-layout :class:`mcap.writer.Writer` produces.
+Every topic's payloads are one byte matrix already
+(:func:`fieldkit.recording.codec.encode_stream`), so the Message records of a whole run are
+laid out at once (a header row per message and its payload, scattered into one buffer in
+log-time order by a compiled loop) and cut into chunks. Everything else is written with
+mcap's own record classes, in the layout :class:`mcap.writer.Writer` produces. Design:
+``docs/recording.md``.
 """
 
 from __future__ import annotations
@@ -40,6 +37,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 MAGIC = b"\x89MCAP0\r\n"
+"""The 8 bytes an MCAP file starts (and ends) with."""
 _HEAD = np.dtype(
     [("op", "u1"), ("len", "<u8"), ("chan", "<u2"), ("seq", "<u4"), ("log", "<u8"), ("pub", "<u8")]
 )

@@ -14,8 +14,8 @@ from pathlib import Path
 from fieldkit.core.errors import RecordingError
 from fieldkit.recording.channelmap import ChannelMap
 from fieldkit.recording.csv import read_csv
-from fieldkit.recording.mcap import MAGIC as MCAP_MAGIC
 from fieldkit.recording.mcap import read_mcap
+from fieldkit.recording.mcap_writer import MAGIC as MCAP_MAGIC
 from fieldkit.recording.model import Recording
 from fieldkit.recording.rosbag1 import read_rosbag1
 from fieldkit.recording.rosbag2 import read_rosbag2

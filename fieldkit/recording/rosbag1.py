@@ -20,9 +20,9 @@ from typing import Any
 
 from rosbags.rosbag1 import Reader, Writer
 from rosbags.rosbag1.reader import Header, RecordType
-from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
+from fieldkit.core.atomic import atomic_path
 from fieldkit.core.errors import CalibrationError, RecordingError
 from fieldkit.recording import budget, codec, schemas
 from fieldkit.recording.model import (
@@ -44,10 +44,9 @@ def write_rosbag1(rec: Recording, path: str | Path) -> None:
     target = Path(path)
     if target.exists():
         raise RecordingError(f"{target} exists already; fieldkit does not overwrite bags")
-    tmp = target.with_name(f".{target.name}.tmp")
-    tmp.unlink(missing_ok=True)
     store = schemas.ros1_typestore()
-    try:
+    # the bag writer creates its file itself (exclusively): the temporary is only named
+    with atomic_path(target, durable=False, create=False) as tmp:
         w = Writer(tmp)
         w.set_compression(Writer.CompressionFormat.LZ4)
         with w:
@@ -68,24 +67,14 @@ def write_rosbag1(rec: Recording, path: str | Path) -> None:
             events.sort(key=lambda e: e[0])
             for lt, t, j in events:
                 w.write(conns[t], lt, encoded[t][1][j])
-        tmp.rename(target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def _store_for(reader: Reader, problems: list[ReadProblem], source: str) -> Typestore:
-    store = schemas.ros1_typestore()
-    unknown = [c for c in reader.connections if c.msgtype not in store.fielddefs]
-    if not unknown:
-        return store
-    fresh = schemas._register(get_typestore(Stores.ROS1_NOETIC))
-    for c in unknown:
-        try:
-            schemas.register_schema(fresh, c.msgtype, c.msgdef.data)
-        except RecordingError as err:
-            problems.append(ReadProblem(source, c.topic, f"unknown schema {c.msgtype!r}: {err}"))
-    return fresh
+    return schemas.typestore_for(
+        True,
+        [(c.msgtype, c.msgdef.data, (c.topic,)) for c in reader.connections],
+        lambda topic, what: problems.append(ReadProblem(source, topic, what)),
+    )
 
 
 _WORK = 4

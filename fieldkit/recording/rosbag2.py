@@ -1,8 +1,8 @@
 """ROS 2 bags (a directory with ``metadata.yaml``; sqlite3 or mcap storage), via rosbags.
 
 The run metadata and the calibration travel in the bag's ``custom_data`` (rosbag2
-metadata version 6+): ``fieldkit.core.run`` holds the ``run`` record as JSON, and
-``fieldkit.calibration`` the calibration JSON. Messages are ROS 2 CDR; fieldkit's own types
+metadata version 6+): the key :data:`RUN_KEY` holds the ``run`` record as JSON, and
+:data:`CALIBRATION_KEY` the calibration JSON. Messages are ROS 2 CDR; fieldkit's own types
 (``fieldkit_msgs/msg/*``) are registered in the bag's type descriptions, so
 ``ros2 bag info`` and rosbags read the bag as it is.
 
@@ -21,7 +21,6 @@ from pathlib import Path
 
 from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.enums import StoragePlugin
-from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 from fieldkit.core.errors import CalibrationError, RecordingError
@@ -87,23 +86,11 @@ def write_rosbag2(rec: Recording, path: str | Path, *, storage: str = "sqlite3")
 
 
 def _store_for(reader: Reader, problems: list[ReadProblem], source: str) -> Typestore:
-    store = schemas.ros2_typestore()
-    unknown = [c for c in reader.connections if c.msgtype not in store.fielddefs]
-    if not unknown:
-        return store
-    fresh = schemas._register(get_typestore(Stores.ROS2_HUMBLE))
-    for c in unknown:
-        if c.msgdef.data:
-            try:
-                schemas.register_schema(fresh, c.msgtype, c.msgdef.data)
-                continue
-            except RecordingError as err:
-                problems.append(
-                    ReadProblem(source, c.topic, f"unknown schema {c.msgtype!r}: {err}")
-                )
-                continue
-        problems.append(ReadProblem(source, c.topic, f"unknown schema {c.msgtype!r}"))
-    return fresh
+    return schemas.typestore_for(
+        False,
+        [(c.msgtype, c.msgdef.data or None, (c.topic,)) for c in reader.connections],
+        lambda topic, what: problems.append(ReadProblem(source, topic, what)),
+    )
 
 
 def _check_storage(bag: Path, max_decompressed: int | None) -> None:
@@ -148,7 +135,7 @@ def _custom_text(custom: dict[object, object], key: str, source: str) -> str | N
 
 
 def _run_record(text: str | None, source: str) -> object:
-    """The run record of the ``fieldkit.core.run`` JSON (validated by decode_metadata)."""
+    """The run record of the :data:`RUN_KEY` JSON (validated by decode_metadata)."""
     if text is None:
         return {}
     try:

@@ -10,6 +10,7 @@ and Foxglove decode the files without fieldkit installed.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Sequence
 from functools import cache
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -133,3 +134,35 @@ def register_schema(store: Typestore, msgtype: str, text: str) -> None:
             f"cannot parse the embedded schema of {msgtype!r}: {err}; "
             "the file's schema record is damaged or not ros2msg"
         ) from err
+
+
+def typestore_for(
+    ros1: bool,
+    types: Iterable[tuple[str, str | None, Sequence[str]]],
+    problem: Callable[[str, str], None],
+) -> Typestore:
+    """The typestore a file's messages decode with.
+
+    ``types`` holds, per message type of the file, its name, the schema text the file
+    carries (None: none) and the topics using it. The shared store is returned when it knows
+    every type; else a fresh store (the shared one stays clean) with the file's unknown
+    types registered from their text. ``problem(topic, what)`` is called on every topic of
+    a type that cannot be registered.
+    """
+    shared = ros1_typestore() if ros1 else ros2_typestore()
+    unknown = [t for t in types if t[0] not in shared.fielddefs]
+    if not unknown:
+        return shared
+    fresh = _register(get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE))
+    for msgtype, text, topics in unknown:
+        if text is None:
+            what = f"unknown schema {msgtype!r}"
+        else:
+            try:
+                register_schema(fresh, msgtype, text)
+                continue
+            except RecordingError as err:
+                what = f"unknown schema {msgtype!r}: {err}"
+        for topic in topics:
+            problem(topic, what)
+    return fresh

@@ -35,10 +35,10 @@ from fieldkit.analysis.tables import (
     ComparisonTable,
     csv_safe,
     field_vs_simulation_notes,
-    paper_table,
 )
 from fieldkit.core.atomic import atomic_write_bytes
 from fieldkit.core.errors import ReportError
+from fieldkit.core.paper import paper_table
 from fieldkit.core.run import Run
 from fieldkit.report.figures import attenuation_bars, field_comparison, psd_comparison
 from fieldkit.report.html import FigureBlock, Section, TableBlock, provenance_section, render_html
@@ -548,8 +548,9 @@ def report_from_runs(
         The campaign directory, whose ``manifest.json`` points at ground truth when the
         campaign is synthetic (for the observer's Er).
     executor
-        Where the per-run observer and replay checks run (:mod:`fieldkit.cluster`; needs
-        ``runs`` to be a store); None: in this process.
+        Where the per-run observer and replay checks run
+        (:class:`~fieldkit.core.executor.Executor`; needs ``runs`` to be a store); None: in
+        this process.
     welch
         PSD settings of the spectra (default :class:`WelchSettings`, which shortens the
         segment for runs shorter than it).

@@ -4,7 +4,7 @@
   is 8-9 pt at that size, lines 1.1 pt, so a figure stays readable when printed as it is.
 * One colour, line style and label per controller (Okabe-Ito palette, safe for colour-blind
   readers; the line styles keep the curves apart in greyscale print).
-* Axes are labelled ``Quantity [unit]`` by :func:`axis_label`.
+* Axes are labelled ``Quantity [unit]`` by :func:`fieldkit.core.units.axis_label`.
 * :func:`savefig` writes PNG and SVG (PDF on request) with the metadata that changes from
   run to run (dates, software version) stripped and SVG ids salted with a constant, so the
   same data gives the same bytes.

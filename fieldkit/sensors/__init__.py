@@ -1,7 +1,8 @@
 """Sensor models of the field-test platform (Table 5) and their calibration.
 
 Transfer functions both ways: engineering units to volts for simulation
-(:meth:`AnalogSensor.simulate`, :meth:`SensorSet.simulate`), volts to SI units for ingest
+(:meth:`AnalogSensor.simulate`, :meth:`SensorSet.simulate`, which returns arrays;
+:mod:`fieldkit.campaign.daq` makes them recording streams), volts to SI units for ingest
 (:meth:`AnalogSensor.from_volts`, :class:`Calibration`).
 """
 

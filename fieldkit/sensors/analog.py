@@ -10,8 +10,8 @@ a bandwidth. Two directions:
   :class:`~fieldkit.sensors.calibration.ChannelCalibration` the sensor writes).
 
 The spans and ranges are Table 5's. Noise, bias and bandwidth are not published; the
-figures in :data:`TABLE5` are assumptions typical of industrial sensors of these kinds,
-stated as such.
+values of the sensors in :mod:`fieldkit.sensors.sensorset` are assumptions typical of
+industrial sensors of these kinds, stated as such.
 """
 
 from __future__ import annotations

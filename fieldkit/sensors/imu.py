@@ -74,7 +74,7 @@ class ImuSpec:
     bandwidth_hz: float = 50.0
     """Internal digital low-pass of accel, gyro and mag (2nd-order Butterworth) [Hz]."""
     output_rate_hz: float = 200.0
-    """Output rate [Hz] (DESIGN's recording contract: 200 Hz)."""
+    """Output rate [Hz] (the recording contract of ``recordings/README.md``: 200 Hz)."""
     earth_field_enu_t: tuple[float, float, float] = (0.0, 2.8e-5, -4.5e-5)
     """Local geomagnetic field in ENU [T] (assumed mid-latitude, 53 uT, dip ~58 deg)."""
     model: str = "Wheeltec N100 MINI"

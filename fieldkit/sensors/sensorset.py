@@ -7,14 +7,14 @@ N100 MINI body IMU. Ranges and spans are Table 5's; noise, bias and bandwidth ar
 assumptions (see each entry).
 
 ``SensorSet.simulate(truth, seed=...)`` turns the true signals of a simulated run into what
-the DAQ and the IMU would record, as recording streams (``/daq/analog``, ``/imu``,
-``/imu/mag``) ready for :class:`fieldkit.recording.Recording`.
+the DAQ and the IMU would record, as arrays (:class:`SensorReadings`: volts [V], stamps and
+log times [ns], the IMU outputs); :func:`fieldkit.campaign.daq.sensor_streams` puts them on
+the recording's ``/daq/analog``, ``/imu`` and ``/imu/mag`` topics.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,10 +23,14 @@ from fieldkit.core.errors import ParameterError, unknown_name
 from fieldkit.core.signals import CORNERS
 from fieldkit.sensors.analog import G_MPS2, AnalogSensor, DaqSpec
 from fieldkit.sensors.calibration import Calibration
-from fieldkit.sensors.imu import N100_MINI, ImuReadings, ImuSpec, quat_from_rpy, simulate_imu
-
-if TYPE_CHECKING:
-    from fieldkit.recording.model import AnalogStream, MessageStream
+from fieldkit.sensors.imu import (
+    N100_MINI,
+    ImuReadings,
+    ImuSpec,
+    quat_from_rpy,
+    rotate_to_body,
+    simulate_imu,
+)
 
 ACC_CHANNELS = tuple(f"acc_{c}" for c in CORNERS)
 DISP_CHANNELS = tuple(f"disp_{c}" for c in CORNERS)
@@ -138,17 +142,40 @@ class SensorTruth:
 
 @dataclass
 class SensorReadings:
-    """What the sensors recorded in one simulated run, as recording streams."""
+    """What the DAQ and the IMU recorded in one simulated run, as arrays.
 
-    analog: AnalogStream
-    imu: MessageStream
-    mag: MessageStream
+    The analog part is what ``/daq/analog`` carries (volts in :data:`ANALOG_CHANNELS` order,
+    per-sample DAQ stamps and log times, block starts); the IMU part is what ``/imu`` and
+    ``/imu/mag`` carry. :func:`fieldkit.campaign.daq.sensor_streams` turns it into
+    recording streams.
+    """
+
+    sample_period_ns: int
+    """DAQ sample period [ns]."""
+    stamp_ns: NDArray[np.int64]
+    """DAQ time of each analog sample [ns], (n,)."""
+    log_time_ns: NDArray[np.int64]
+    """Log time of each analog sample (its block's log time plus its offset) [ns], (n,)."""
+    volts: NDArray[np.float32]
+    """Raw analog volts [V], (n, len(channels))."""
+    block_starts: NDArray[np.int64]
+    """Index of the first sample of each DAQ block."""
+    imu: ImuReadings
+    """The IMU outputs at its output rate."""
+    imu_stamp_ns: NDArray[np.int64]
+    """Stamp of each IMU output [ns]."""
+    imu_log_time_ns: NDArray[np.int64]
+    """Log time of each IMU output [ns]."""
+    channels: tuple[str, ...] = ANALOG_CHANNELS
+    """Names of the columns of :attr:`volts`."""
     bias: dict[str, NDArray[np.float64]] = field(default_factory=dict)
     """The biases drawn (true values, for tests; ingest never sees them)."""
 
-    def streams(self) -> dict[str, AnalogStream | MessageStream]:
-        """Streams by topic."""
-        return {self.analog.topic: self.analog, self.imu.topic: self.imu, self.mag.topic: self.mag}
+    def channel(self, name: str) -> NDArray[np.float32]:
+        """Volts of one analog channel [V]."""
+        if name not in self.channels:
+            raise unknown_name("analog channel", name, list(self.channels))
+        return self.volts[:, self.channels.index(name)]
 
 
 @dataclass(frozen=True)
@@ -217,8 +244,6 @@ class SensorSet:
         t0_ns
             DAQ time of the first sample [ns since the Unix epoch].
         """
-        from fieldkit.recording.model import AnalogStream, MessageStream
-
         if abs(truth.fs_hz - self.daq.sample_rate_hz) > 1e-9:
             raise ParameterError(
                 f"truth sampled at {truth.fs_hz} Hz, but the DAQ samples at "
@@ -247,42 +272,19 @@ class SensorSet:
             starts, np.diff(np.append(starts, n))
         )
         log = np.repeat(block_log, np.diff(np.append(starts, n))) + offset_in_block * period_ns
-        analog = AnalogStream(
-            topic="/daq/analog",
-            channels=ANALOG_CHANNELS,
+        imu = self._simulate_imu(truth, rng)
+        istamp = stamp[imu.index]
+        return SensorReadings(
             sample_period_ns=period_ns,
             stamp_ns=stamp,
             log_time_ns=log,
             volts=volts,
             block_starts=starts,
-            frame_id="daq",
+            imu=imu,
+            imu_stamp_ns=istamp,
+            imu_log_time_ns=istamp + self.log_latency_ns,
+            bias=dict(imu.bias),
         )
-        imu = self._simulate_imu(truth, rng)
-        istamp = stamp[imu.index]
-        ilog = istamp + self.log_latency_ns
-        imu_stream = MessageStream(
-            topic="/imu",
-            msgtype="sensor_msgs/msg/Imu",
-            log_time_ns=ilog,
-            stamp_ns=istamp,
-            fields={
-                "orientation": imu.orientation,
-                "angular_velocity": imu.angular_velocity,
-                "linear_acceleration": imu.linear_acceleration,
-            },
-            frame_id="imu_link",
-            units={"orientation": "1", "angular_velocity": "rad/s", "linear_acceleration": "m/s^2"},
-        )
-        mag_stream = MessageStream(
-            topic="/imu/mag",
-            msgtype="sensor_msgs/msg/MagneticField",
-            log_time_ns=ilog.copy(),
-            stamp_ns=istamp.copy(),
-            fields={"magnetic_field": imu.magnetic_field},
-            frame_id="imu_link",
-            units={"magnetic_field": "T"},
-        )
-        return SensorReadings(analog, imu_stream, mag_stream, bias=dict(imu.bias))
 
     def _simulate_imu(self, truth: SensorTruth, rng: np.random.Generator) -> ImuReadings:
         yaw = np.full(len(truth), truth.heading_rad)
@@ -298,8 +300,6 @@ class SensorSet:
             ],
             axis=1,
         )
-        from fieldkit.sensors.imu import rotate_to_body
-
         f_body = rotate_to_body(q, f_world)
         # Body rates from Euler rates (ZYX, constant yaw): w = (roll', pitch' cos r, -pitch' sin r)
         omega = np.stack(

@@ -1,33 +1,11 @@
 """The compiled simulation engine: 7-DOF sprayer (Eqs. 2-5), HPS struts (Eq. 1), actuator
 (Eq. 6, :mod:`fieldkit.plant.actuator`) and a controller, stepped in one numba-compiled loop.
 
-Integration: classical fixed-step RK4 at ``fs_hz`` (1 kHz default). Fixed step because the
-controller, the sensors and the recordings all live on a fixed clock, and RK4 because at
-1 kHz its error on this plant (fastest mode ~34 Hz, ``omega*dt`` = 0.2) is far below the
-road's own sampling error (checked against ``scipy.integrate.solve_ivp`` at tight
-tolerance in ``tests/plant/test_engine.py``). Between its samples the road is the linear
-interpolant of the heights ``q_m`` and its rate is that interpolant's slope, held over the
-step, so height and rate always agree (for the Eq. 8 roads this slope is exactly their
-``qdot``; for smooth profiles it is the mid-step derivative to O(dt^2)). The spool lag is
-evaluated in closed form at each stage time; the four active displacements ``x_p`` of the
-valve model are integrated by the same RK4 as the 14 mechanical states (an 18-state
-vector inside the loop; the result keeps the 14-state layout and logs ``x_p`` apart).
-
-Equations (deviations from static equilibrium, conventions of
-:mod:`fieldkit.core.signals`)::
-
-    m_ts z_b''  = sum_i (F_i + f_i)                       # Eq. (2)
-    J_p  phi''  = sum_i p_i (F_i + f_i),  p = (-a, -a, b, b)
-    J_r theta'' = sum_i r_i (F_i + f_i),  r = (l/2, -l/2, l/2, -l/2)
-    m_u zu_i''  = T_i - F_i - f_i                         # Eq. (3)
-    F_i = F_s(xL_i) - F_s(0) + F_c(xL_i'),  xL_i = -(z_s,i - zu_i)   # Eq. (1)
-    T_i = max(-T0_i, -k_t (zu_i - q_i) - c_t (zu_i' - q_i'))       # tyre, lift-off
-    ideal: f_i = command;  valve: f_i = F(xL_i + xp_i, xL_i' + lam xp_i') - F_i,
-    xp_i' = Q_i / A1                                              # Eq. (6)
-
-``T0_i`` is the static tyre load: a tyre can push, never pull, so the dynamic tyre force
-never goes below ``-T0`` (the wheel leaves the ground and flies under gravity and strut).
-"""
+:func:`simulate` integrates the plant by fixed-step RK4 at ``fs_hz`` (1 kHz default) with
+the controller's kernel called at its own rate inside the loop, tyre lift-off, the
+cylinder's end stops and, under the valve, the four active displacements ``x_p`` [m] as
+extra states; it returns a :class:`fieldkit.sim.result.SimulationResult`. The equations and
+the choice of integrator: ``docs/sim.md`` ("The engine")."""
 
 from __future__ import annotations
 
@@ -110,8 +88,8 @@ def pack_body(plant: PlantParams) -> np.ndarray:
     return bp
 
 
-# inline="always": inlined into _run at the numba level (a call per RK4 stage cost ~20 % of
-# the loop); still callable on its own (tests)
+# inline="always": inlined into _run at the numba level (a call per RK4 stage is a large
+# share of the loop's time); still callable on its own (tests)
 # No value-changing fastmath: a fresh compile and numba's cache must give the same bits.
 @njit(
     cache=True,
@@ -331,7 +309,8 @@ def _run(
 _CACHE = CacheGuard(
     _run,
     (_run, _deriv, _lagged, control_step, port_flow, port_pressure, driver_command),
-    (Path(__file__).parent, Path(kernels.__file__).parent),  # plant/*.py, control/*.py
+    # sim/*.py, plant/*.py (strut, actuator), control/*.py (the kernels)
+    (Path(__file__).parent, Path(__file__).parents[1] / "plant", Path(kernels.__file__).parent),
     "fieldkit-engine-deps.sha256",
 )
 
@@ -365,7 +344,7 @@ def simulate(
     inputs
         Road heights under the four wheels (``fieldkit.plant.road.profile``); resampled linearly to
         ``fs_hz`` if their own rate differs. The road rate used is the slope of the linear
-        interpolant of the heights (module docstring), logged as ``qdot_*``.
+        interpolant of the heights (``docs/sim.md``), logged as ``qdot_*``.
     controller
         Controller run at its ``rate_hz``, which must divide ``fs_hz``; None = passive.
     actuator
@@ -478,8 +457,8 @@ def simulate(
     out_d = np.zeros((n, N_D))
     _CACHE.ensure_fresh()
     # the parameter vectors go in as tuples: values, not arrays, so the loop does no
-    # reference counting on them (an atomic incref/decref pair per array per RK4 stage cost
-    # ~20 % of the loop); the compiled code indexes both the same way
+    # reference counting on them (an atomic incref/decref pair per array per RK4 stage);
+    # the compiled code indexes both the same way
     status = _run(
         np.zeros(N_X), q, qd, v, 1.0 / fs_hz, n_sub, kind, cp, cs, noise, act_kind,
         tuple(bp.tolist()), tuple(sp.tolist()), tuple(ap.tolist()),

@@ -3,10 +3,8 @@
 Written independently of :mod:`fieldkit.sim.engine` from the same equations (Eqs. 1-5,
 tyre lift-off), in vectorised numpy with an adaptive Runge-Kutta solver, so the tests can
 check the compiled engine against it and the benchmark can measure the speed-up. The road
-is the linear interpolant of its height samples and its rate that interpolant's slope,
-as in the engine; ``max_step`` is
-the road's sample interval so the solver cannot step over road features.
-"""
+is the linear interpolant of its height samples, as in the engine; ``max_step`` is the
+road's sample interval so the solver cannot step over road features."""
 
 from __future__ import annotations
 
@@ -105,8 +103,8 @@ def simulate_reference(
         Wheel inputs; the solution is reported at their sample times.
     rtol, atol
         Solver tolerances (relative, absolute [state units]). The defaults keep the
-        reference within ~0.1 % RMS of a tight-tolerance (1e-8) solution on a class-D
-        run; the road's sample-to-sample kinks, not the tolerance, bound the step.
+        reference close to a tight-tolerance (1e-8) solution on a class-D run; the
+        road's sample-to-sample kinks, not the tolerance, bound the step.
     method
         Any explicit ``solve_ivp`` method.
     """

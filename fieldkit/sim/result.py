@@ -10,14 +10,12 @@ import pandas as pd
 from numba import njit
 
 from fieldkit.core.errors import AnalysisError
-from fieldkit.core.signals import CORNERS, D_ALPHA1, D_ALPHA2, D_BETA, D_MODE
+from fieldkit.core.signals import BODY_SIGNALS, CORNERS, D_ALPHA1, D_ALPHA2, D_BETA, D_MODE
 
 if TYPE_CHECKING:
     import pyarrow as pa
     from matplotlib.figure import Figure
 
-BODY_SIGNALS: tuple[str, str, str] = ("body_acc", "pitch_acc", "roll_acc")
-"""The three ride signals of Tables 3, 4 and 6."""
 UNITS: dict[str, str] = {
     "t": "s",
     "body_acc": "m/s^2",

@@ -7,14 +7,13 @@ library objects, runs the engine, and writes results atomically. The physics liv
 
 from __future__ import annotations
 
-import os
-import secrets
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
+from fieldkit.core.atomic import NEW_FILE_MODE, atomic_path
 from fieldkit.core.errors import ParameterError
 
 if TYPE_CHECKING:
@@ -62,16 +61,8 @@ def write_parquet_atomic(table: pd.DataFrame | pa.Table, path: Path) -> None:
     if path.exists() and not path.is_file():
         _write_parquet(table, path)
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
-    # O_EXCL: a fresh file of our own; mode 0o666 & umask, as for any new file
-    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-    try:
+    with atomic_path(path, durable=False, mode=NEW_FILE_MODE) as tmp:
         _write_parquet(table, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def _write_parquet(table: pd.DataFrame | pa.Table, path: Path) -> None:

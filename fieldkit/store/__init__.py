@@ -1,7 +1,7 @@
 """The run store: partitioned Parquet (one file per run) plus an SQLite catalog.
 
-See :mod:`fieldkit.store.runstore` for the layout and the consistency rules and
-:mod:`fieldkit.store.catalog` for the catalog tables.
+:mod:`.runstore` holds the layout and the writes, :mod:`.catalog` the catalog tables,
+:mod:`.fingerprint` a store's content hash. The consistency rules: ``docs/ingest.md``.
 """
 
 from fieldkit.store.catalog import Catalog, CatalogRow, Failure, Problem

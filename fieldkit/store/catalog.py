@@ -1,30 +1,11 @@
 """The run store's catalog: one SQLite file beside the Parquet partitions.
 
-Tables
-------
-``runs``
-    One row per run (status ``ok``): run id, campaign, controller, run index, source file,
-    its SHA-256, size [bytes] and mtime [ns], the fieldkit version that ingested it, the
-    ingest time (UTC, ISO 8601), the run metadata and quality flags as JSON, the Parquet
-    path relative to the store, the number of samples and whether the run is usable.
-``problems``
-    One row per finding of a run: run id, channel (or topic), code, message, severity.
-``failures``
-    One row per recording that could not be ingested, keyed by its source file (its own
-    key space: no run id, whatever a recording calls itself, can reach these rows): source
-    file, SHA-256, size, mtime, fieldkit version, time, the channel at fault, a code and
-    the error message.
-
-Schema versions (SQLite's ``user_version``): version 1 keeps failures in ``runs`` under the
-run id ``failed:<source file>``; opening such a catalog moves them to ``failures`` (one
-transaction) and marks it version :data:`SCHEMA_VERSION`.
-
-The catalog is the store's truth: a run exists when its ``ok`` row exists. Every change of
-a run (its row and all its problems) is one SQLite transaction, committed only after the
-run's Parquet file is in place, so a reader never sees a row without its file. SQLite runs
-in WAL mode with ``synchronous=FULL``: committed rows survive a crash, an interrupted
-transaction leaves no trace, and several ingest processes may write concurrently (each
-waits for the write lock up to :data:`BUSY_TIMEOUT_S`).
+Tables ``runs`` (one ``ok`` row per run: source, SHA-256, version, metadata, flags, Parquet
+path), ``problems`` (findings per run) and ``failures`` (recordings that could not be
+ingested, keyed by source file). A run exists when its ``ok`` row exists; every change of a
+run is one transaction committed after its Parquet file is in place. WAL mode with
+``synchronous=FULL``; writers wait up to :data:`BUSY_TIMEOUT_S` for the lock. The tables'
+columns and the schema versions (:data:`SCHEMA_VERSION`): ``docs/ingest.md``.
 """
 
 from __future__ import annotations

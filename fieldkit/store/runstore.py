@@ -1,35 +1,13 @@
 """The run store: one Parquet file per run in Hive-style partitions, plus the catalog.
 
-Layout::
-
-    STORE/
-      catalog.sqlite                                    (see fieldkit.store.catalog)
-      runs/campaign=<c>/controller=<k>/run=<id>/part-0.parquet
-
-Partition values are percent-encoded (``urllib.parse.quote`` with no safe characters), so a
-run id such as ``demo/passive/07`` becomes ``run=demo%2Fpassive%2F07``; pyarrow, Dask,
-Spark and DuckDB decode such segments (pyarrow's default ``segment_encoding="uri"``). The
-partition columns are not repeated inside the files, as Hive readers expect. Each file
-carries, in its Arrow schema, the unit of every column (field metadata ``unit``) and, in
-the schema metadata, the run metadata, units, quality flags and the fieldkit version, so a
-single file is self-describing.
-
-Consistency (what :meth:`RunStore.verify` checks): every ``ok`` row of the catalog has its
-Parquet file and the file was written from the same source bytes (same SHA-256 in its
-metadata); every visible Parquet file is complete. The order of a write makes that hold
-at every instant: Parquet to a hidden temporary file, ``fsync``, rename, then the catalog
-row, the rename happening inside the catalog's write transaction (so that concurrent
-writers of one run id are serialised, and a kill between the rename and the commit rolls
-the row back). Replacing a run first deletes its row (one transaction), so the old row
-never describes the new bytes. A kill between the rename and the commit leaves a complete
-file the catalog does not know yet (an *orphan*, harmless, completed by re-running ingest).
-``put`` is safe to call from many processes at once and to retry (a Dask task that dies
-and is re-run leaves one run, not two).
-
-Names: a run id, campaign and controller are 1 to :data:`MAX_NAME_CHARS` characters of
-:data:`NAME_CHARACTERS` in ``/``-separated parts (no empty part, no ``.`` or ``..``, no
-part starting or ending with a space); :func:`validate_run_name` checks them before
-anything is written. Failures live in the catalog's own table, keyed by source file.
+``STORE/catalog.sqlite`` (:mod:`fieldkit.store.catalog`) and
+``STORE/runs/campaign=<c>/controller=<k>/run=<id>/part-0.parquet``, partition values
+percent-encoded; each file carries its units, run metadata, quality flags and the fieldkit
+version in its Arrow schema. A write goes Parquet to a hidden temporary, ``fsync``, rename
+inside the catalog's transaction, commit, so every ``ok`` row has its complete file at
+every instant (:meth:`RunStore.verify`) and ``put`` is safe from many processes and on
+retry. Names are checked by :func:`validate_run_name`. Layout and consistency rules:
+``docs/ingest.md``.
 """
 
 from __future__ import annotations
@@ -51,6 +29,7 @@ from fieldkit._version import __version__
 from fieldkit.core.atomic import TEMP_MARK, publish, remove_stale_temps, write_temp
 from fieldkit.core.errors import StoreError
 from fieldkit.core.run import QualityFlag, Run, RunMeta
+from fieldkit.core.schema import INT64_MAX
 from fieldkit.store.catalog import Catalog, CatalogRow, Failure, Problem
 
 PART_NAME = "part-0.parquet"
@@ -71,7 +50,6 @@ stays within the 255 bytes of common file systems."""
 NAME_CHARACTERS = "letters A-Z a-z, digits, space and _ . - + @ ~ , = (parts joined by /)"
 """The characters a run id, campaign or controller may hold, in words."""
 _NAME_CHAR = re.compile(r"[A-Za-z0-9 _.+@~,=/-]")
-_INT64_MAX = 2**63 - 1
 
 
 def validate_run_name(kind: str, value: object) -> str:
@@ -269,7 +247,7 @@ class RunStore:
         validate_run_name("run id", meta.run_id)
         validate_run_name("campaign", meta.campaign)
         validate_run_name("controller", meta.controller)
-        if not -_INT64_MAX <= meta.run_index <= _INT64_MAX:
+        if not -INT64_MAX <= meta.run_index <= INT64_MAX:
             raise StoreError(
                 f"run {meta.run_id!r}: run index {meta.run_index} does not fit the catalog's "
                 "64-bit integers; give the recording a smaller run_index"
@@ -339,8 +317,9 @@ class RunStore:
         finally:
             tmp.unlink(missing_ok=True)
         for old in old_paths - {row.data_path, ""}:
-            # The run moved partition (campaign or controller changed): the old file is
-            # now an orphan; removing it after the commit keeps the store consistent.
+            # A run whose campaign or controller changes moves partition: its file in the
+            # previous partition is an orphan, removed after the commit (the store stays
+            # consistent).
             (self.root / old).unlink(missing_ok=True)
         return row
 
@@ -474,7 +453,7 @@ class RunStore:
         return remove_stale_temps(self.runs_dir)
 
     def verify(self) -> StoreCheck:
-        """Check the store's consistency (see the module docstring)."""
+        """Check the store's consistency (the rules: ``docs/ingest.md``)."""
         check = StoreCheck()
         known: dict[str, CatalogRow] = {}
         for row in self.catalog.rows(status="ok"):

@@ -1,36 +1,15 @@
 """Calibrate the unpublished passive parameters of the ``paper`` preset to Tables 3 and 4.
 
-The paper does not publish the pitch inertia J_p, the roll inertia J_r, nor the valve and
-throttle areas that set the strut damping. They are fitted here to the six passive figures
-it does publish:
-
-* Table 4: the mean over ``n_seeds`` passive runs of ``duration_s`` on a class-D road at
-  20 km/h (road convention ``"paper"``, the doubled PSD, independent left/right tracks, the
-  roughness faded in over the first 2 s, :data:`fieldkit.plant.road.profile.FADE_IN_S`): body
-  1.471 m/s^2, pitch 1.535 rad/s^2, roll 0.430 rad/s^2 (RMS);
-* Table 3: the paper-equivalent obstacle (:mod:`fieldkit.plant.road.obstacle`), ptp over the
-  first 10 s: 7.737 m/s^2, 4.322 rad/s^2, 2.052 rad/s^2.
-
-Three parameters, six figures: :func:`calibrate_paper_preset` minimises the sum of squared
-log errors (``scipy.optimize.least_squares``), so each figure counts by its relative error.
-The two tables cannot both be met on roll: Table 4's roll RMS asks for a lighter roll
-inertia, Table 3's roll ptp for a heavier one. Until the roads faded in, every Table 4 run
-began with the wheels dropped onto the road's random height, and that start-up step lifted
-the roll RMS by about 6 %; a fit to Table 4 alone then also met Table 3 (-12.7 / +1.4 /
-+7.5 %), while without the step it puts Table 3's roll 21 % high. The joint fit leaves
-every figure within 9 % (see ``params.py``). ``tables=("table4",)`` keeps the fit to
-Table 4 alone (a Newton iteration in log space with a finite-difference Jacobian; each
-metric is most sensitive to one parameter: pitch ~ 1/J_p, roll ~ 1/J_r, body ~ damping).
-The unsprung mass stays at 300 kg (not identifiable from these data). The same road
-realisations are used at every iteration (common random numbers), so the objective is
-smooth and the fit deterministic.
-
-:func:`obstacle_check` reports Table 3 (passive ptp over the first 10 s of the obstacle
-test) for every obstacle reading of :mod:`fieldkit.plant.road.obstacle`.
-"""
+:func:`calibrate_paper_preset` fits the pitch inertia, the roll inertia and the strut
+orifice area to the six passive figures the paper publishes (Table 4's RMS on class D at
+20 km/h, Table 3's obstacle ptp; :mod:`fieldkit.core.paper`) by least squares on their log
+errors, on the same road realisations at every iterate (``fieldkit calibrate``).
+:func:`obstacle_check` reports Table 3 for every obstacle reading. The fit and its result:
+``docs/studies.md`` ("Calibration of the paper preset")."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -38,43 +17,67 @@ import pandas as pd
 import scipy.optimize
 
 from fieldkit.core.errors import ParameterError, SimulationError
+from fieldkit.core.paper import TABLE3_PASSIVE, TABLE4_PASSIVE
+from fieldkit.core.signals import BODY_SIGNALS
 from fieldkit.plant.params import PlantParams, get_preset
 from fieldkit.plant.road.inputs import WheelInputs
-from fieldkit.plant.road.profile import (
-    OBSTACLE_PRESETS,
-    make_wheel_inputs,
-    obstacle_inputs,
-    table3_inputs,
-)
+from fieldkit.plant.road.obstacle import OBSTACLE_PRESETS, obstacle_inputs, table3_inputs
+from fieldkit.plant.road.profile import make_wheel_inputs
 from fieldkit.sim.engine import simulate
 
-TABLE4_PASSIVE: tuple[float, float, float] = (1.471, 1.535, 0.430)
-"""Table 4, passive RMS: body [m/s^2], pitch [rad/s^2], roll [rad/s^2]."""
-TABLE3_PASSIVE: tuple[float, float, float] = (7.737, 4.322, 2.052)
-"""Table 3, passive ptp over the first 10 s: body [m/s^2], pitch, roll [rad/s^2]."""
-SIGNALS: tuple[str, str, str] = ("body_acc", "pitch_acc", "roll_acc")
 PARAMETERS: tuple[str, str, str] = ("pitch_inertia_kgm2", "roll_inertia_kgm2", "orifice_area_m2")
 """Fitted parameters, in the order of the Newton iteration's unknowns."""
 
 
-@dataclass(frozen=True)
-class CalibrationResult:
-    """Outcome of :func:`calibrate_paper_preset`."""
+def forward_jacobian(
+    metrics: Callable[[np.ndarray], np.ndarray],
+    theta: np.ndarray,
+    m: np.ndarray,
+    perturb: Callable[[np.ndarray, int], float],
+) -> np.ndarray:
+    """Forward-difference Jacobian of ``metrics`` at ``theta`` (where it is ``m``): column
+    ``j`` is ``(metrics(th) - m) / h`` with ``th`` a copy of ``theta`` that ``perturb(th, j)``
+    moves in coordinate ``j`` and ``h`` the step it returns."""
+    jac = np.empty((m.size, theta.size))
+    for j in range(theta.size):
+        th = theta.copy()
+        h = perturb(th, j)
+        jac[:, j] = (metrics(th) - m) / h
+    return jac
+
+
+@dataclass(frozen=True, kw_only=True)
+class FitOutcome:
+    """What a calibration fitted and how close it came: the fields both calibrations report
+    (:func:`calibrate_paper_preset` and
+    :func:`fieldkit.studies.calibrate_section.calibrate_field_section`)."""
+
+    fitted: dict[str, float]
+    """Fitted values by parameter name, SI units."""
+    achieved: tuple[float, float, float]
+    """Mean passive RMS body [m/s^2], pitch, roll [rad/s^2] with the fitted values."""
+    target: tuple[float, float, float]
+    """Target RMS body [m/s^2], pitch, roll [rad/s^2]."""
+    iterations: int
+    """Iterations made."""
+    history: list[dict[str, float]] = field(default_factory=list)
+    """Parameters and metrics at every iterate."""
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The iteration history as a table."""
+        return pd.DataFrame(self.history)
+
+
+@dataclass(frozen=True, kw_only=True)
+class CalibrationResult(FitOutcome):
+    """Outcome of :func:`calibrate_paper_preset`: ``fitted`` holds J_p [kg m^2], J_r
+    [kg m^2] and the orifice area [m^2], ``target`` Table 4's passive RMS, ``iterations``
+    the Newton iterations (the joint fit: evaluations of the six figures)."""
 
     plant: PlantParams
     """The plant with the fitted values."""
-    fitted: dict[str, float]
-    """Fitted J_p [kg m^2], J_r [kg m^2], orifice area [m^2]."""
-    achieved: tuple[float, float, float]
-    """Mean RMS body [m/s^2], pitch, roll [rad/s^2] with the fitted values."""
-    target: tuple[float, float, float]
-    """Target RMS (Table 4 passive)."""
     seeds: tuple[int, ...]
     """Road seeds used."""
-    iterations: int
-    """Newton iterations made (the joint fit: evaluations of the six figures)."""
-    history: list[dict[str, float]] = field(default_factory=list)
-    """Parameters and metrics at every iterate."""
     achieved_table3: tuple[float, float, float] | None = None
     """Passive obstacle ptp body [m/s^2], pitch, roll [rad/s^2] with the fitted values (the
     joint fit only)."""
@@ -87,10 +90,6 @@ class CalibrationResult:
         a, t = np.array(self.achieved), np.array(self.target)
         e = (a - t) / t
         return (float(e[0]), float(e[1]), float(e[2]))
-
-    def to_pandas(self) -> pd.DataFrame:
-        """The iteration history as a table."""
-        return pd.DataFrame(self.history)
 
     def __str__(self) -> str:
         f = self.fitted
@@ -143,7 +142,7 @@ def class_d_roads(
 
 def mean_rms(plant: PlantParams, roads: list[WheelInputs]) -> tuple[float, float, float]:
     """Mean over ``roads`` of the passive RMS body [m/s^2], pitch, roll [rad/s^2]."""
-    vals = np.array([[simulate(plant, w).rms(s) for s in SIGNALS] for w in roads])
+    vals = np.array([[simulate(plant, w).rms(s) for s in BODY_SIGNALS] for w in roads])
     m = vals.mean(axis=0)
     return (float(m[0]), float(m[1]), float(m[2]))
 
@@ -185,12 +184,13 @@ def calibrate_paper_preset(
         Target mean RMS body [m/s^2], pitch, roll [rad/s^2].
     rel_tol
         Stop when every metric is within this relative error of its target [-]. One 50 s
-        road scatters by 3-4 % in RMS, so tighter than ~1e-3 only fits the chosen seeds.
+        road scatters by a few per cent in RMS, so tighter than ~1e-3 only fits the chosen
+        seeds.
     max_iter
         Newton iterations at most.
     tables
         ``("table4", "table3")`` (default): the joint least-squares fit of the six figures
-        (see the module docstring; ``rel_tol`` and ``max_iter`` do not apply).
+        (``docs/studies.md``; ``rel_tol`` and ``max_iter`` do not apply).
         ``("table4",)``: Table 4's three figures exactly, by the Newton iteration.
     target_table3
         Target obstacle ptp body [m/s^2], pitch, roll [rad/s^2] of the joint fit.
@@ -239,7 +239,7 @@ def calibrate_paper_preset(
             {
                 "iteration": float(it),
                 **{p: float(v) for p, v in zip(PARAMETERS, np.exp(theta), strict=True)},
-                **{s: float(v) for s, v in zip(SIGNALS, np.exp(m), strict=True)},
+                **{s: float(v) for s, v in zip(BODY_SIGNALS, np.exp(m), strict=True)},
             }
         )
         if np.all(np.abs(np.exp(m - tgt) - 1.0) < rel_tol):
@@ -255,11 +255,12 @@ def calibrate_paper_preset(
             )
         if it == max_iter:
             break
-        jac = np.empty((3, 3))
-        for j in range(3):
-            th = theta.copy()
+
+        def perturb(th: np.ndarray, j: int) -> float:
             th[j] += step
-            jac[:, j] = (metrics(th) - m) / step
+            return step
+
+        jac = forward_jacobian(metrics, theta, m, perturb)
         delta = np.linalg.solve(jac, tgt - m)
         delta = np.clip(delta, -0.5, 0.5)  # at most a factor e^0.5 per step
         theta = theta + delta
@@ -275,7 +276,7 @@ def obstacle_ptp(plant: PlantParams) -> tuple[float, float, float]:
     """Passive ptp over the first 10 s of Table 3's obstacle run: body [m/s^2], pitch, roll
     [rad/s^2]."""
     r = simulate(plant, table3_inputs("obstacle", wheelbase_m=plant.sprayer.wheelbase_m))
-    v = [r.ptp(s, 0.0, 10.0) for s in SIGNALS]
+    v = [r.ptp(s, 0.0, 10.0) for s in BODY_SIGNALS]
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
@@ -298,8 +299,8 @@ def _joint_fit(
             {
                 "iteration": float(len(history)),
                 **{k: float(v) for k, v in zip(PARAMETERS, np.exp(th), strict=True)},
-                **{f"table4_{s}": float(v) for s, v in zip(SIGNALS, m[:3], strict=True)},
-                **{f"table3_{s}": float(v) for s, v in zip(SIGNALS, m[3:], strict=True)},
+                **{f"table4_{s}": float(v) for s, v in zip(BODY_SIGNALS, m[:3], strict=True)},
+                **{f"table3_{s}": float(v) for s, v in zip(BODY_SIGNALS, m[3:], strict=True)},
             }
         )
         out: np.ndarray = np.log(m) - tgt
@@ -339,7 +340,7 @@ def obstacle_check(plant: PlantParams | None = None) -> pd.DataFrame:
         w = obstacle_inputs(spec, spec.nominal_speed_mps, 20.0, wheelbase_m=p.sprayer.wheelbase_m)
         r = simulate(p, w)
         row: dict[str, float | str] = {"obstacle": name, "speed_mps": spec.nominal_speed_mps}
-        for s, t in zip(SIGNALS, TABLE3_PASSIVE, strict=True):
+        for s, t in zip(BODY_SIGNALS, TABLE3_PASSIVE, strict=True):
             v = r.ptp(s, 0.0, 10.0)
             row[f"{s}_ptp"] = v
             row[f"{s}_err"] = v / t - 1.0

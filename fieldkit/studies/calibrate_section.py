@@ -1,38 +1,26 @@
 """Calibrate the field section's unpublished parameters to Table 6's passive row.
 
-The paper publishes nothing about its field section but the passive RMS it produced
-(Table 6: body 1.831 m/s^2, pitch 0.923 rad/s^2, roll 0.358 rad/s^2 at 15 km/h). Three
-section parameters are fitted so that the mean true RMS of the plan's passive runs matches
-it (:mod:`fieldkit.campaign.section` explains the model):
-
-* ``roughness_gd_n0_m3``, the random surface's Gd(n0): sets mostly pitch (the corrugation
-  hardly excites pitch);
-* ``corrugation.rms_m``, the undulation of the wheel tracks: sets mostly body;
-* ``corrugation.left_right_correlation``: sets mostly roll.
-
-The passive runs are simulated exactly as the campaign drives them (speeds, start and
-lateral offsets, oil temperature: :func:`fieldkit.campaign.runs.simulate_run`), with the
-same draws at every iterate (common random numbers), so the objective is smooth and the
-fit deterministic. Newton steps in (log Gd, log rms, correlation) with a forward-difference
-Jacobian converge in a few iterations. The active controllers never enter the fit.
-
-Reproduce the default plan's values with ``calibrate_field_section()`` (the CLI:
-``fieldkit campaign calibrate``); ``print(result)`` shows the TOML lines to paste.
-"""
+:func:`calibrate_field_section` fits the random surface's Gd(n0), the wheel-track
+corrugation's RMS and its left/right correlation so that the mean true RMS of the plan's
+passive runs, simulated as the campaign drives them with common random numbers, matches
+Table 6 (``fieldkit campaign calibrate``; ``print(result)`` shows the TOML lines to paste).
+The section model is :mod:`fieldkit.campaign.section`; the fit: ``docs/studies.md``
+("Calibration of the field section")."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-import pandas as pd
 
 from fieldkit.campaign.plan import CampaignPlan, default_plan
 from fieldkit.campaign.runs import plan_runs, simulate_run
-from fieldkit.campaign.synth import TABLE6_PASSIVE
 from fieldkit.core.errors import CalibrationError, ParameterError
+from fieldkit.core.paper import TABLE6_PASSIVE
+from fieldkit.core.signals import BODY_SIGNALS
+from fieldkit.studies.calibrate_plant import FitOutcome, forward_jacobian
 
 PARAMETERS: tuple[str, str, str] = (
     "roughness_gd_n0_m3",
@@ -40,7 +28,6 @@ PARAMETERS: tuple[str, str, str] = (
     "corrugation_left_right_correlation",
 )
 """Fitted parameters, in the order of the Newton iteration's unknowns."""
-SIGNALS: tuple[str, str, str] = ("body_acc", "pitch_acc", "roll_acc")
 _CORR_LIMIT = 0.98
 """The fitted correlation is kept inside +-0.98 (a fully correlated pair is a limit)."""
 
@@ -67,34 +54,22 @@ def passive_rms(plan: CampaignPlan, n_runs: int) -> tuple[float, float, float]:
     return (float(m[0]), float(m[1]), float(m[2]))
 
 
-@dataclass(frozen=True)
-class FieldCalibration:
-    """Outcome of :func:`calibrate_field_section`."""
+@dataclass(frozen=True, kw_only=True)
+class FieldCalibration(FitOutcome):
+    """Outcome of :func:`calibrate_field_section`: ``fitted`` holds Gd(n0) [m^3], the
+    corrugation RMS [m] and the left/right correlation [-], ``target`` Table 6's passive
+    RMS, ``iterations`` the Newton iterations."""
 
     plan: CampaignPlan
     """The plan with the fitted section."""
-    fitted: dict[str, float]
-    """Gd(n0) [m^3], corrugation RMS [m], left/right correlation [-]."""
-    achieved: tuple[float, float, float]
-    """Mean passive RMS body [m/s^2], pitch, roll [rad/s^2] with the fitted values."""
-    target: tuple[float, float, float]
-    """Target (Table 6 passive)."""
     n_runs: int
     """Passive runs averaged."""
-    iterations: int
-    """Newton iterations made."""
-    history: list[dict[str, float]] = field(default_factory=list)
-    """Parameters and metrics at every iterate."""
 
     @property
     def relative_error(self) -> tuple[float, float, float]:
         """(achieved - target) / target for body, pitch, roll [-]."""
         e = np.asarray(self.achieved) / np.asarray(self.target) - 1.0
         return (float(e[0]), float(e[1]), float(e[2]))
-
-    def to_pandas(self) -> pd.DataFrame:
-        """The iteration history as a table."""
-        return pd.DataFrame(self.history)
 
     def toml_lines(self) -> str:
         """The fitted values as the plan's TOML lines."""
@@ -171,7 +146,7 @@ def calibrate_field_section(
             "iteration": float(it),
             "roughness_gd_n0_m3": math.exp(theta[0]), "corrugation_rms_m": math.exp(theta[1]),
             "corrugation_left_right_correlation": float(theta[2]),
-            **{s: float(v) for s, v in zip(SIGNALS, np.exp(m), strict=True)},
+            **{s: float(v) for s, v in zip(BODY_SIGNALS, np.exp(m), strict=True)},
         })  # fmt: skip
         if np.all(np.abs(np.exp(m - tgt) - 1.0) < rel_tol):
             fitted_plan = _with(p, theta)
@@ -191,11 +166,12 @@ def calibrate_field_section(
             )
         if it == max_iter:
             break
-        jac = np.empty((3, 3))
-        for j in range(3):
-            th = theta.copy()
+
+        def perturb(th: np.ndarray, j: int, base: np.ndarray = theta) -> float:
             th[j] += steps[j] if th[j] + steps[j] <= _CORR_LIMIT or j < 2 else -steps[j]
-            jac[:, j] = (metrics(th) - m) / (th[j] - theta[j])
+            return float(th[j] - base[j])
+
+        jac = forward_jacobian(metrics, theta, m, perturb)
         try:
             delta = np.linalg.solve(jac, tgt - m)
         except np.linalg.LinAlgError as err:

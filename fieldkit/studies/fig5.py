@@ -119,7 +119,8 @@ def fig5_study(
     convention
         Road PSD convention, ``"paper"`` (doubled, as Table 4) or ``"iso"``.
     tuning
-        Observer noise model; by default :class:`KalmanTuning` for this road and speed.
+        Observer noise model; by default :class:`fieldkit.control.observer.KalmanTuning`
+        for this road and speed.
     steady_state
         Use the steady-state (in-loop) filter instead of filterpy's time-varying one.
     skip_s

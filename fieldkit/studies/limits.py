@@ -1,64 +1,32 @@
-"""What bounds the paper's fuzzy controller on this plant: a reproducible study.
+"""What bounds the paper's fuzzy controller on this plant (``fieldkit study limits``).
 
-The T-S controller of §2.2.2 sees, per body mode, the measured acceleration and the
-observer's velocity, plus (fieldkit's addition) the passive-damper compensation ``gamma``
-(:mod:`fieldkit.control.fuzzy_controller`). Three properties of that structure bound what
-any tuning or training of it can reach; this module measures each, so the Table 4 figures
-can be read against them (``fieldkit study limits --actuator ideal``).
-
-1. **Sampled acceleration feedback.** The accelerometer is read at the tick, before the new
-   command, and an ideal actuator delivers the new command at once. With the inertial term
-   ``u_k = -K a_k`` on a mode of inertia ``J`` and a passive generalised force ``F``,
-   ``a_k = (F + u_{k-1}) / J``, so ``u_k = -(K/J) (F + u_{k-1})``: the recursion's pole is
-   ``-K/J``. It is stable only for ``K < J``, and then the held acceleration is
-   ``(F + u) / J = F / (J (1 + K/J))``: **the inertial term can at most halve a mode's
-   acceleration** (:func:`acc_feedback_bound`). :func:`acc_feedback_probe` finds the same
-   boundary on the full nonlinear plant, slightly above 1 (about 1.04-1.07 at 1 kHz; the
-   held linearised plant's eigenvalues put it at 1.11-1.15), because the strut and wheels
-   take up part of each tick's command: beyond it the command
-   alternates in sign from tick to tick and grows until the run diverges (or the universe's
-   edge holds it in a limit cycle at half the control rate).
-2. **The quadratic damper.** With the linear compensation ``gamma c_eq v`` the residual of
-   Eq. (1)'s ``c2 v|v|`` stays (about 40 % of the damper's RMS force for a Gaussian strut
-   rate); a full cancellation of the measured loss force is unstable (shown in the
-   controller's docstring). :func:`channel_scan` shows the consequence on one channel: the
-   best improvement a grid of inertial and skyhook gains reaches on it, the other channels
-   as shipped.
-3. **The leverage of the variable universe.** :func:`universe_leverage` compares J of Eq. (12)
-   for the fixed universe, the classic variable universe and the two FNN-driven ones. The
-   spread between them bounds what a better-trained FNN (AFSA-BP against BP) can change in
-   closed loop.
-4. **Under the valve, which limit binds.** :func:`valve_sensitivity` runs the shipped valve
-   controllers, gains unchanged, on a valve with twice the rated flow and with a fifth of
-   the lags. The spool is fully open only 0.2 % of the time, yet the rated flow binds: it
-   is the flow at every opening, not only at the stop.
-
-These are bounds of the paper's two-input structure. Its information is the larger bound on
-the ideal actuator: the 18-state LQR peer, which also estimates the wheels, the warp mode
-and the road, reaches J 0.118 on Table 4's roads against the two-input AFSA-BP&T-S's 0.584.
-The shipped ideal-actuator controllers therefore carry the LQR peer's state feedback in
-their consequents (the full-state structure of
-:mod:`fieldkit.control.fuzzy_controller`); the studies below run whatever is shipped, so
-on the ideal actuator :func:`channel_scan` scans the fuzzy channels on top of that term.
-
-Everything here runs on the training roads (seeds of
-:data:`fieldkit.sim.tuning.fuzzy.TRAINING_SEEDS`), never on the evaluation seeds of
-Table 4.
-"""
+Four measurements, on training roads only: the stability bound of the sampled inertial
+loop (:func:`acc_feedback_bound`, :func:`sampled_loop_radius`, :func:`acc_feedback_probe`),
+one channel's best gains with the quadratic damper's residual left (:func:`channel_scan`),
+the leverage of the variable universe (:func:`universe_leverage`) and, under the valve,
+which valve limit binds (:func:`valve_sensitivity`). The derivations and what they show:
+``docs/studies.md`` ("What bounds the fuzzy controller")."""
 
 from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from fieldkit.core.errors import ParameterError
-from fieldkit.sim.tuning.fuzzy import BODY_SIGNALS, body_rms_rows
+from fieldkit.core.signals import BODY_SIGNALS
+from fieldkit.plant.params import PlantParams
+from fieldkit.sim.tuning.fuzzy import body_rms_rows
+
+if TYPE_CHECKING:
+    from fieldkit.control.base import Controller
+    from fieldkit.plant.road.inputs import WheelInputs
+    from fieldkit.sim.result import SimulationResult
 
 CHANNELS: tuple[str, ...] = ("heave", "pitch", "roll")
 """Body channels of the fuzzy controller, in kernel order."""
@@ -88,7 +56,8 @@ class AccFeedbackBound:
 
 
 def acc_feedback_bound(k_ratio: float) -> AccFeedbackBound:
-    """The closed form of point 1 of the module docstring for ``K/J = k_ratio`` (>= 0)."""
+    """The closed form of the sampled inertial loop ``u_k = -(K/J) (F + u_{k-1})`` for
+    ``K/J = k_ratio`` (>= 0): pole ``-K/J``, attenuation ``1 / (1 + K/J)``."""
     if not (np.isfinite(k_ratio) and k_ratio >= 0.0):
         raise ParameterError(f"k_ratio = {k_ratio!r}: K/J must be finite and >= 0")
     return AccFeedbackBound(
@@ -99,7 +68,9 @@ def acc_feedback_bound(k_ratio: float) -> AccFeedbackBound:
     )
 
 
-def _bisect(stable: Any, lo: float, hi: float, steps: int) -> tuple[float, float]:
+def _bisect(
+    stable: Callable[[float], bool], lo: float, hi: float, steps: int
+) -> tuple[float, float]:
     """Narrow ``[lo, hi]`` (``stable(lo)`` true, ``stable(hi)`` false) to the boundary."""
     if not stable(lo) or stable(hi):
         raise ParameterError(f"no stability boundary of K/J between {lo} and {hi}")
@@ -167,7 +138,9 @@ def acc_feedback_boundary(
     raise ParameterError(f"unknown method {method!r}; valid: plant, linear")
 
 
-def _plant_and_roads(seeds: Sequence[int], duration_s: float) -> tuple[Any, list[Any]]:
+def _plant_and_roads(
+    seeds: Sequence[int], duration_s: float
+) -> tuple[PlantParams, list[WheelInputs]]:
     from fieldkit.plant.params import get_preset
     from fieldkit.plant.road.profile import make_wheel_inputs
     from fieldkit.sim.tuning.fuzzy import TRAINING_SEEDS
@@ -186,7 +159,7 @@ def _plant_and_roads(seeds: Sequence[int], duration_s: float) -> tuple[Any, list
     return plant, roads
 
 
-def _inertia(plant: Any, channel: str) -> float:
+def _inertia(plant: PlantParams, channel: str) -> float:
     sp = plant.sprayer
     return float(
         {
@@ -203,7 +176,7 @@ def _channel_index(channel: str) -> int:
     return CHANNELS.index(channel)
 
 
-def _generalised(result: Any, channel: str, column: str = "act_cmd_n") -> np.ndarray:
+def _generalised(result: SimulationResult, channel: str, column: str = "act_cmd_n") -> np.ndarray:
     """Heave force [N] or pitch / roll moment [N m] of the four corner commands."""
     f = np.asarray(getattr(result, column))
     if channel == "heave":
@@ -257,7 +230,8 @@ def acc_feedback_probe(
 ) -> ProbeResult:
     """Run the pure inertial term ``u = -K a`` on one channel of the real plant (ideal
     actuator, fixed universe, linear rules, no velocity term, no damper compensation) and
-    tell whether the sampled loop is stable (point 1 of the module docstring)."""
+    tell whether the sampled loop is stable (``docs/studies.md``, "Sampled acceleration
+    feedback")."""
     from fieldkit.control.fuzzy import RuleBase
     from fieldkit.control.fuzzy_controller import ChannelScales, FuzzyController
     from fieldkit.core.errors import SimulationError
@@ -299,7 +273,12 @@ def acc_feedback_probe(
     return ProbeResult(channel, float(k_ratio), ac, ac > 0.0, r.rms(sig) / p0.rms(sig))
 
 
-def _evaluate(plant: Any, roads: Sequence[Any], controller: Any, actuator: str) -> np.ndarray:
+def _evaluate(
+    plant: PlantParams,
+    roads: Sequence[WheelInputs],
+    controller: Controller | None,
+    actuator: str,
+) -> np.ndarray:
     """Mean (RMS body, pitch, roll acceleration) over ``roads``; inf when a run fails."""
 
     rows = body_rms_rows(plant, roads, controller, actuator)

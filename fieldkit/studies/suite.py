@@ -3,40 +3,35 @@ actuator models, the observer study of Fig. 5, the training study of Fig. 8, and
 time-domain, PSD and attenuation figures of Figs. 9-12.
 
 Every number comes from running the plant and controllers (:mod:`fieldkit.studies.tables`,
-:mod:`fieldkit.control.tracking`); the paper's values are shown beside them by
-:mod:`fieldkit.analysis.tables`, never used in computation.
-"""
+:mod:`fieldkit.studies.fig5`); the paper's values (:mod:`fieldkit.core.paper`) are shown
+beside them, never used in computation (``docs/studies.md``)."""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
-from typing import TYPE_CHECKING, TypeVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
+from fieldkit.core.paper import PAPER_CONTROLLERS
+from fieldkit.core.signals import ACTUATORS, BODY_SIGNALS
+
 if TYPE_CHECKING:
     from fieldkit.analysis.spectra import Spectrum
     from fieldkit.analysis.tables import ComparisonTable
+    from fieldkit.core.executor import Executor
     from fieldkit.report.html import FigureBlock
     from fieldkit.studies.tables import StudyResult
 
-FIGURE_CONTROLLERS: tuple[str, ...] = ("passive", "bp-ts", "afsa-bp-ts")
-"""Controllers drawn in Figs. 9-12 (the paper's three)."""
-ACTUATORS: tuple[str, ...] = ("valve", "ideal")
-"""Actuator models every table is run under; ``valve`` (Table 5's limits) first, as the
-physical default, ``ideal`` as what the paper's simulation appears to assume."""
-BODY: tuple[str, str, str] = ("body_acc", "pitch_acc", "roll_acc")
 
 Log = Callable[[str], None]
-T = TypeVar("T")
 
 
 @dataclass
@@ -56,7 +51,7 @@ def _spectra_of(
     from fieldkit.sim.result import UNITS
 
     out: dict[str, dict[str, Spectrum]] = {}
-    for ch in BODY:
+    for ch in BODY_SIGNALS:
         out[ch] = {
             ctrl: welch_psd(
                 df.loc[df["t"] >= t0_s, ch].to_numpy(), fs_hz, channel=ch, unit=UNITS[ch]
@@ -75,7 +70,7 @@ def _figure_runs(road: str, actuator: str, seed: int) -> dict[str, pd.DataFrame]
         .result.to_pandas()
         .iloc[::5]  # 1 kHz -> 200 Hz for plotting and PSDs (content of interest < 10 Hz)
         .reset_index(drop=True)
-        for c in FIGURE_CONTROLLERS
+        for c in PAPER_CONTROLLERS
     }
 
 
@@ -93,24 +88,6 @@ def _table_task(table: str, actuator: str, n_seeds: int) -> StudyResult:
     from fieldkit.studies.tables import comparison_study
 
     return comparison_study(None, table=table, actuator=actuator, n_seeds=n_seeds)
-
-
-def _pool(workers: int | None) -> Executor:
-    if workers == 1:
-        return _InlineExecutor()
-    return ProcessPoolExecutor(max_workers=workers or 2, mp_context=get_context("spawn"))
-
-
-class _InlineExecutor(Executor):
-    """Runs each task at submission, in this process (``workers=1``)."""
-
-    def submit(self, fn: Callable[..., T], /, *args: object, **kwargs: object) -> Future[T]:
-        fut: Future[T] = Future()
-        try:
-            fut.set_result(fn(*args, **kwargs))
-        except BaseException as err:  # handed to the caller through the future
-            fut.set_exception(err)
-        return fut
 
 
 @dataclass(frozen=True)
@@ -156,6 +133,13 @@ def default_fig8_path() -> Path:
     return data_path("studies", "fig8.json")
 
 
+def read_fig8(path: Path | str | None = None) -> tuple[Path, Fig8Curves | None]:
+    """The Fig. 8 curves file ``path`` (None: :func:`default_fig8_path`) and its curves,
+    None when the file is missing (a report then leaves Fig. 8 out)."""
+    file = Path(path) if path is not None else default_fig8_path()
+    return file, Fig8Curves.from_json(file.read_text()) if file.exists() else None
+
+
 def compute_fig8(seeds: Sequence[int] = (0, 1, 2, 3, 4), actuator: str = "ideal") -> Fig8Curves:
     """Train AFSA, BP, PSO-BP and AFSA-BP with every seed on the shipped models' training
     record (:func:`fieldkit.studies.tables.fig8_study`)."""
@@ -185,7 +169,7 @@ def run_studies(
     n_seeds: int = 8,
     actuators: Sequence[str] = ACTUATORS,
     fig8: Fig8Curves | None = None,
-    workers: int | None = None,
+    executor: Executor | None = None,
     log: Log = print,
 ) -> StudyOutputs:
     """Run the paper's simulation studies.
@@ -193,17 +177,19 @@ def run_studies(
     Parameters
     ----------
     n_seeds
-        Table 4 road seeds (evaluation seeds ``0..n_seeds-1``; the issue asks for >= 8).
+        Table 4 road seeds (evaluation seeds ``0..n_seeds-1``; the paper's tables use 8).
     actuators
         Actuator models to run the tables under.
     fig8
         Fig. 8's training curves (:func:`compute_fig8`); None leaves Fig. 8 out.
-    workers
-        Processes for the independent studies (default 2; 1 runs them in this process).
+    executor
+        Where the independent studies run, side by side (None: this process, one after
+        the other); the results do not depend on it.
     log
         Where progress lines go.
     """
     from fieldkit.analysis.tables import fig5_comparison, fig8_comparison
+    from fieldkit.core.executor import run_calls
     from fieldkit.report import figures
     from fieldkit.report.html import FigureBlock
     from fieldkit.studies.fig5 import fig5_study
@@ -214,62 +200,64 @@ def run_studies(
         f"  Tables 3 and 4 ({n_seeds} seeds x 50 s) and Figs. 9-12 under "
         f"{', '.join(actuators)} actuators ..."
     )
-    with _pool(workers) as pool:
-        tables = {
-            (tab, act): pool.submit(_table_task, tab, act, n_seeds)
+    calls: dict[tuple[str, str], Callable[[], Any]] = {
+        **{
+            (tab, act): functools.partial(_table_task, tab, act, n_seeds)
             for act in actuators
             for tab in ("table4", "table3")
-        }
-        runs = {
-            (road, act): pool.submit(_figure_runs, road, act, 0)
+        },
+        **{
+            (road, act): functools.partial(_figure_runs, road, act, 0)
             for act in actuators
             for road in ("obstacle", "class-d")
-        }
-        fig5 = pool.submit(fig5_study, 0, steady_state=True)
-        for act in actuators:
-            suffix = "" if act == "valve" else f"-{act}"
-            t4_study = tables["table4", act].result()
-            labels = _row_labels(t4_study)
-            out.tables.append(t4_study.to_report_table(f"table4{suffix}", row_labels=labels))
-            out.tables.append(t4_study.cost_table(f"table4{suffix}-cost", row_labels=labels))
-            t3_study = tables["table3", act].result()
-            table3 = t3_study.to_report_table(f"table3{suffix}", row_labels=labels)
-            out.tables.append(table3)
-            out.tables.append(t3_study.cost_table(f"table3{suffix}-cost", row_labels=labels))
-            obstacle = runs["obstacle", act].result()
-            class_d = runs["class-d", act].result()
-            out.figures += [
-                FigureBlock.from_figure(
-                    f"fig9-10-time{suffix}",
-                    figures.field_comparison(obstacle, window_s=(0.0, 10.0)),
-                    title=f"Figs. 9a/10a/10c - obstacle response, actuator {act}",
-                    caption="Body, pitch and roll acceleration over the paper-equivalent "
-                    "obstacle (1-cos bump 0.1 m x 5 m under the left wheels at 10 m/s).",
+        },
+        ("fig5", ""): functools.partial(fig5_study, 0, steady_state=True),
+    }
+    done = dict(zip(calls, run_calls(executor, list(calls.values())), strict=True))
+    for act in actuators:
+        suffix = "" if act == "valve" else f"-{act}"
+        t4_study = done["table4", act]
+        labels = _row_labels(t4_study)
+        out.tables.append(t4_study.to_report_table(f"table4{suffix}", row_labels=labels))
+        out.tables.append(t4_study.cost_table(f"table4{suffix}-cost", row_labels=labels))
+        t3_study = done["table3", act]
+        table3 = t3_study.to_report_table(f"table3{suffix}", row_labels=labels)
+        out.tables.append(table3)
+        out.tables.append(t3_study.cost_table(f"table3{suffix}-cost", row_labels=labels))
+        obstacle = done["obstacle", act]
+        class_d = done["class-d", act]
+        out.figures += [
+            FigureBlock.from_figure(
+                f"fig9-10-time{suffix}",
+                figures.field_comparison(obstacle, window_s=(0.0, 10.0)),
+                title=f"Figs. 9a/10a/10c - obstacle response, actuator {act}",
+                caption="Body, pitch and roll acceleration over the paper-equivalent "
+                "obstacle (1-cos bump 0.1 m x 5 m under the left wheels at 10 m/s).",
+            ),
+            FigureBlock.from_figure(
+                f"fig9-10-psd{suffix}",
+                figures.psd_comparison(_spectra_of(obstacle, 200.0)),
+                title=f"Figs. 9b/10b/10d - obstacle response PSD, actuator {act}",
+            ),
+            FigureBlock.from_figure(
+                f"fig11{suffix}",
+                figures.attenuation_bars(
+                    _improvements(table3), reference_pct=_paper_improvements("table3")
                 ),
-                FigureBlock.from_figure(
-                    f"fig9-10-psd{suffix}",
-                    figures.psd_comparison(_spectra_of(obstacle, 200.0)),
-                    title=f"Figs. 9b/10b/10d - obstacle response PSD, actuator {act}",
-                ),
-                FigureBlock.from_figure(
-                    f"fig11{suffix}",
-                    figures.attenuation_bars(
-                        _improvements(table3), reference_pct=_paper_improvements("table3")
-                    ),
-                    title=f"Fig. 11 - attenuation rate under the obstacle, actuator {act}",
-                ),
-                FigureBlock.from_figure(
-                    f"fig12{suffix}",
-                    figures.field_comparison(class_d, window_s=(0.0, 10.0)),
-                    title=f"Fig. 12 - class D road at 20 km/h (seed 0, first 10 s), actuator {act}",
-                ),
-                FigureBlock.from_figure(
-                    f"fig12-psd{suffix}",
-                    figures.psd_comparison(_spectra_of(class_d, 200.0, t0_s=1.0)),
-                    title=f"Class D road PSD (seed 0), actuator {act}",
-                ),
-            ]
-        f5 = fig5.result()
+                title=f"Fig. 11 - attenuation rate under the obstacle, actuator {act}",
+            ),
+            FigureBlock.from_figure(
+                f"fig12{suffix}",
+                figures.field_comparison(class_d, window_s=(0.0, 10.0)),
+                title=f"Fig. 12 - class D road at 20 km/h (seed 0, first 10 s), actuator {act}",
+            ),
+            FigureBlock.from_figure(
+                f"fig12-psd{suffix}",
+                figures.psd_comparison(_spectra_of(class_d, 200.0, t0_s=1.0)),
+                title=f"Class D road PSD (seed 0), actuator {act}",
+            ),
+        ]
+    f5 = done["fig5", ""]
     out.seconds["tables_and_figures"] = time.perf_counter() - t_all
     log(f"  Tables 3/4, Figs. 5, 9-12: {out.seconds['tables_and_figures']:.1f} s")
     out.tables.append(
@@ -339,7 +327,8 @@ def _improvements(table: ComparisonTable) -> pd.DataFrame:
 
 def _paper_improvements(key: str) -> pd.DataFrame | None:
     """The paper's improvement rates of ``key`` (Table 3 or 4) in the Fig. 11 layout."""
-    from fieldkit.analysis.tables import BODY_METRICS, PAPER_VALUES
+    from fieldkit.analysis.tables import BODY_METRICS
+    from fieldkit.core.paper import PAPER_VALUES
 
     labels = {m.key: m.label for m in BODY_METRICS}
     frame = pd.DataFrame(
@@ -353,6 +342,6 @@ def _paper_improvements(key: str) -> pd.DataFrame | None:
 
 def _paper_fig8() -> dict[str, float]:
     """The paper's final error rates [%] by method label (Fig. 8)."""
-    from fieldkit.analysis.tables import PAPER_VALUES
+    from fieldkit.core.paper import FIG8
 
-    return {m: float(v["error_rate"]) for m, v in PAPER_VALUES["fig8"].values.items()}
+    return {m: float(v["error_rate"]) for m, v in FIG8.values.items()}

@@ -1,35 +1,18 @@
-"""The paper's controller studies: Fig. 8 and Tables 3-4, with the paper's numbers beside.
+"""The paper's controller studies: Tables 3-4 and Fig. 8, with the paper's numbers beside.
 
-* :func:`fig8_study`: held-out error rate against iteration for AFSA, BP, PSO-BP and
-  AFSA-BP, median and spread over seeds, beside the paper's final rates. The error rate is
-  defined in :mod:`fieldkit.control.training.target` (``ERROR_RATE_DEFINITION``, also in
-  the table's ``attrs``); :func:`fig8_data` builds the training record the shipped models
-  were trained on.
-* :func:`comparison_study`: Table 3 (the obstacle of
-  :func:`fieldkit.plant.road.profile.table3_inputs`, ptp over the first 10 s of 20 s) or Table 4
-  (class D at 20 km/h, RMS over 50 s, mean of evaluation seeds ``0..n_seeds-1``, road
-  convention "paper") for a set of controllers under one actuator model, with the
-  improvement rates against passive, the control effort each needs and the paper's
-  numbers (``fieldkit.analysis.tables.PAPER_VALUES``, never typed in here).
-
-Evaluation seeds are 0..999; tuning and training use seeds >= 1000 only
-(:data:`fieldkit.sim.tuning.fuzzy.TRAINING_SEEDS`).
-
-Command line (prints the table; ``--out`` also writes it as CSV)::
-
-    python -m fieldkit.studies.tables table4 --actuator ideal --seeds 8
-    python -m fieldkit.studies.tables table3 --actuator valve
-    python -m fieldkit.studies.tables fig8 --actuator ideal --seeds 5
-"""
+:func:`comparison_study` runs Table 3 (the obstacle, ptp over the first 10 s) or Table 4
+(class D at 20 km/h, RMS over 50 s, evaluation seeds ``0..n_seeds-1``) for a set of
+controllers under one actuator model, with the improvement rates, the control effort and
+the paper's numbers (:mod:`fieldkit.core.paper`); :func:`fig8_study` the held-out error
+rate of every training method over seeds. Evaluation seeds are 0..999, tuning and
+training seeds >= 1000. Commands and readings: ``docs/studies.md`` (``fieldkit study
+table4``, ``table3``, ``fig8``)."""
 
 from __future__ import annotations
 
-import argparse
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import pandas as pd
@@ -37,10 +20,17 @@ import pandas as pd
 from fieldkit.control.base import Controller
 from fieldkit.control.training.hybrid import METHODS, TrainHyper, train
 from fieldkit.control.training.target import ERROR_RATE_DEFINITION, TrainingData
-from fieldkit.core.errors import FieldkitError, ParameterError
+from fieldkit.core.errors import ParameterError
+from fieldkit.core.paper import FIG8_LABELS, paper_table
+from fieldkit.core.signals import ACTUATORS, BODY_SIGNALS
+from fieldkit.plant.params import PlantParams
+from fieldkit.plant.road.profile import FADE_IN_S
 
-SIGNALS: tuple[str, str, str] = ("body_acc", "pitch_acc", "roll_acc")
-"""The three metrics of Tables 3-4 (body [m/s^2], pitch and roll [rad/s^2])."""
+if TYPE_CHECKING:
+    from fieldkit.analysis.tables import ComparisonTable
+    from fieldkit.plant.road.inputs import WheelInputs
+    from fieldkit.sim.result import SimulationResult
+
 TABLES: tuple[str, str] = ("table3", "table4")
 """Valid ``table`` names."""
 TABLE_CONTROLLERS: tuple[str, ...] = ("passive", "bp-ts", "afsa-bp-ts", "skyhook", "lqr")
@@ -61,8 +51,6 @@ def table_controllers(actuator: str) -> tuple[str, ...]:
     return (*TABLE_CONTROLLERS[:at], TWO_INPUT, *TABLE_CONTROLLERS[at:])
 
 
-FIG8_LABELS: dict[str, str] = {"afsa": "AFSA", "bp": "BP", "pso-bp": "PSO-BP", "afsa-bp": "AFSA-BP"}
-"""Training method -> the row name of the paper's Fig. 8 in ``PAPER_VALUES["fig8"]``."""
 EFFORT_COLUMNS: tuple[str, ...] = (
     "rms_force_n",
     "max_force_n",
@@ -86,15 +74,7 @@ runs) and the road holding (RMS dynamic tyre
 force [N]). Isolating the body costs stroke and tyre-load variation; a table of
 accelerations alone would hide it. Last, the share of time the valve is fully open
 (``|opening| >= 0.99``, [%], 0 for the ideal actuator): whether the valve's flow limit
-binds at its stop. Measured (Table 4, 8 seeds): 0.2 % for the FNN controllers, 0.0 % for
-the peers. The rated flow binds all the same, as the flow of every opening, and so does the
-lag (``fieldkit study limits --actuator valve``)."""
-
-
-def _paper(key: str) -> Any:
-    from fieldkit.analysis.tables import paper_table
-
-    return paper_table(key)
+binds at its stop (``docs/studies.md``, "What each controller costs")."""
 
 
 # --- Fig. 8 ------------------------------------------------------------------------------
@@ -110,7 +90,7 @@ class Fig8Result:
 
     def to_pandas(self) -> pd.DataFrame:
         """Final error rates: median, min, max over seeds, and the paper's value [%]."""
-        paper = _paper("fig8").values
+        paper = paper_table("fig8").values
         rows = []
         for m, h in self.histories.items():
             fin = h[:, -1]
@@ -161,7 +141,7 @@ def fig8_data(actuator: str = "ideal", model: str = "afsa-bp-ts-2in") -> Trainin
     """The FNN training record of the shipped model ``model`` for ``actuator``: the
     closed-loop run of its classic variable universe on the training road of its provenance
     (:func:`fieldkit.sim.tuning.fuzzy.make_training_data`), the same samples
-    ``python -m fieldkit.control.training --build-defaults`` trained it on.
+    ``fieldkit train --build-defaults`` trained it on.
 
     The default is the paper's two-input AFSA-BP&T-S (``afsa-bp-ts-2in``, the shipped
     default itself where that is two-input): Fig. 8 compares training methods on the
@@ -170,7 +150,7 @@ def fig8_data(actuator: str = "ideal", model: str = "afsa-bp-ts-2in") -> Trainin
     carry no information about the expansion factors.
     """
     from fieldkit.control import model_io
-    from fieldkit.control.registry import ACTUATORS, shipped_path
+    from fieldkit.control.registry import shipped_path
     from fieldkit.core.errors import unknown_name
     from fieldkit.sim.tuning.fuzzy import make_training_data, setup_from_dict
 
@@ -193,14 +173,14 @@ def fig8_study(
     data
         Training and held-out samples (e.g. :func:`fig8_data`).
     seeds
-        Training seeds; the issue asks for at least 5.
+        Training seeds (at least 5 for a spread worth reading).
     hyper
         Hyper-parameters (defaults: those of the shipped models).
     methods
         Subset of :data:`~fieldkit.control.training.hybrid.METHODS`.
     """
     if len(seeds) < 1:
-        raise ParameterError("fig8_study needs at least one seed (the issue asks for >= 5)")
+        raise ParameterError("fig8_study needs at least one seed (5 or more for a spread)")
     hist: dict[str, np.ndarray] = {}
     for m in methods:
         runs = [train(m, s, data, hyper).error_rate_pct for s in seeds]
@@ -223,15 +203,11 @@ COST_METRICS: tuple[tuple[str, str, str, float], ...] = (
 )
 """Columns of :meth:`StudyResult.cost_table`: key of :data:`EFFORT_COLUMNS`, heading,
 display unit, factor from the SI value."""
-SETTLE_S = 2.0
+SETTLE_S = FADE_IN_S
 """Start of the settled Table 4 window [s], the end of the roads' fade-in
-(:data:`fieldkit.plant.road.profile.FADE_IN_S` at the front wheels).
-
-Before the fade-in, the Eq. (8) roads started at a random height (up to 12 cm on the
-evaluation seeds) under a vehicle at rest, and that start-up step dominated the ideal
-actuator's 50 s RMS (LQR heave 0.174 m/s^2 against 0.048 after 5 s). With the fade-in the
-50 s RMS is the driving itself; the settled RMS, from this time to the end, stays beside it
-as the check (the two agree to a few per cent)."""
+(:data:`fieldkit.plant.road.profile.FADE_IN_S` at the front wheels). The settled RMS, from
+this time to the end, stays beside the 50 s RMS as the check that no start-up transient is
+left (``docs/studies.md``, "The settled window")."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -348,13 +324,13 @@ class StudyResult:
 
     def to_pandas(self) -> pd.DataFrame:
         """Mean metric, improvement against passive [%], paper numbers, control effort."""
-        paper = _paper(self.table)
+        paper = paper_table(self.table)
         means = self.means()
         base = means["passive"]
         rows = []
         for name, mean in means.items():
             row: dict[str, object] = {"controller": name}
-            for k, sig in enumerate(SIGNALS):
+            for k, sig in enumerate(BODY_SIGNALS):
                 row[sig] = float(mean[k])
                 row[f"{sig}_improvement_pct"] = float(100.0 * (1.0 - mean[k] / base[k]))
                 if name in paper.values:
@@ -374,14 +350,16 @@ class StudyResult:
 
     def to_report_table(
         self, name: str | None = None, *, row_labels: Mapping[str, str] | None = None
-    ) -> Any:
+    ) -> ComparisonTable:
         """The table beside the paper's, as :class:`fieldkit.analysis.tables.ComparisonTable`
         (file stem ``name``, default ``<table>_<actuator>``; ``row_labels``: display names
         of the controllers)."""
         from fieldkit.analysis.tables import table3_comparison, table4_comparison
 
         name = name or f"{self.table}_{self.actuator}"
-        means = {k: dict(zip(SIGNALS, map(float, v), strict=True)) for k, v in self.means().items()}
+        means = {
+            k: dict(zip(BODY_SIGNALS, map(float, v), strict=True)) for k, v in self.means().items()
+        }
         runs = f"mean over road seeds {list(self.seeds)}" if self.seeds else "obstacle"
         build = table3_comparison if self.table == "table3" else table4_comparison
         notes = [
@@ -398,7 +376,7 @@ class StudyResult:
 
     def cost_table(
         self, name: str | None = None, *, row_labels: Mapping[str, str] | None = None
-    ) -> Any:
+    ) -> ComparisonTable:
         """What each controller costs (:data:`COST_METRICS`: control effort, suspension
         working space, road holding; means over corners and runs) and, for Table 4, the
         improvement after the start-up (t >= :data:`SETTLE_S`), as a report table."""
@@ -416,7 +394,7 @@ class StudyResult:
         settled = self.settled_improvement_pct()
         labels = {m.key: m.label for m in BODY_METRICS}
         if settled:
-            for k, sig in enumerate(SIGNALS):
+            for k, sig in enumerate(BODY_SIGNALS):
                 metrics.append(
                     MetricSpec(
                         f"settled_{sig}",
@@ -470,11 +448,11 @@ class StudyResult:
 
 
 def table_roads(
-    table: str, plant: Any, n_seeds: int = 8, duration_s: float | None = None
-) -> list[Any]:
+    table: str, plant: PlantParams, n_seeds: int = 8, duration_s: float | None = None
+) -> list[WheelInputs]:
     """Wheel inputs of Table 3 (the obstacle, 20 s) or Table 4 (class D at 20 km/h, 50 s,
     road convention "paper", seeds ``0..n_seeds-1``)."""
-    from fieldkit.plant.road.profile import make_wheel_inputs, table3_inputs
+    from fieldkit.plant.road import make_wheel_inputs, table3_inputs
 
     if table not in TABLES:
         raise ParameterError(f"unknown table {table!r}; valid: {', '.join(TABLES)}")
@@ -491,7 +469,7 @@ def table_roads(
     ]
 
 
-def _effort(result: Any) -> pd.Series:
+def _effort(result: SimulationResult) -> pd.Series:
     ce = result.control_effort()
     return pd.Series(
         {
@@ -563,10 +541,10 @@ def comparison_study(
         for inp in roads:
             r = simulate(plant, inp, c, actuator=actuator)
             if table == "table3":
-                rows.append([r.ptp(s, 0.0, 10.0) for s in SIGNALS])
+                rows.append([r.ptp(s, 0.0, 10.0) for s in BODY_SIGNALS])
             else:
-                rows.append([r.rms(s) for s in SIGNALS])
-                late.append([r.rms(s, SETTLE_S, None) for s in SIGNALS])
+                rows.append([r.rms(s) for s in BODY_SIGNALS])
+                late.append([r.rms(s, SETTLE_S, None) for s in BODY_SIGNALS])
             eff.append(_effort(r))
         values[name] = np.asarray(rows)
         if late:
@@ -575,43 +553,3 @@ def comparison_study(
     seeds = tuple(range(n_seeds)) if table == "table4" else ()
     dur = 50.0 if duration_s is None else float(duration_s)
     return StudyResult(table, actuator, values, effort, seeds, settled, dur)
-
-
-# --- command line ------------------------------------------------------------------------
-def main(argv: list[str] | None = None) -> int:
-    """``python -m fieldkit.studies.tables {table3,table4,fig8} [--actuator ...]``."""
-    ap = argparse.ArgumentParser(prog="python -m fieldkit.studies.tables")
-    ap.add_argument("study", choices=[*TABLES, "fig8"])
-    ap.add_argument("--actuator", default="valve", help="ideal or valve (default valve)")
-    ap.add_argument("--seeds", type=int, default=None, help="road seeds (table4, default 8) "
-                    "or training seeds (fig8, default 5)")  # fmt: skip
-    ap.add_argument("--controllers", default=None,
-                    help="comma-separated registry names or MODEL.json paths (default: "
-                    "the table's rows, table_controllers)")  # fmt: skip
-    ap.add_argument("--out", type=Path, help="also write the table as CSV")
-    args = ap.parse_args(argv)
-    try:
-        if args.study == "fig8":
-            res = fig8_study(fig8_data(args.actuator), tuple(range(args.seeds or 5)))
-            print(res)
-            frame = res.to_pandas()
-        else:
-            tab = comparison_study(
-                None if args.controllers is None else args.controllers.split(","),
-                table=args.study,
-                actuator=args.actuator,
-                n_seeds=args.seeds or 8,
-            )
-            print(tab)
-            frame = tab.to_pandas()
-        if args.out is not None:
-            args.out.parent.mkdir(parents=True, exist_ok=True)
-            frame.to_csv(args.out)
-    except FieldkitError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -27,38 +30,26 @@ from fieldkit.core.errors import AnalysisError, ParameterError
 # with 1 (100..199). Computed at the nominal (not the exact 10^(n/10)) frequencies, the
 # largest deviation over these rows is 0.36 %; the tolerance is 0.5 %.
 ISO_TABLE_RTOL = 5e-3
-WK_TABLE = {
-    0.1: 31.2, 0.125: 48.6, 0.16: 79.0, 0.2: 121, 0.25: 182, 0.315: 263, 0.4: 352,
-    0.5: 418, 0.63: 459, 0.8: 477, 1.0: 482, 1.25: 484, 1.6: 494, 2.0: 531, 2.5: 631,
-    3.15: 804, 4.0: 967, 5.0: 1039, 6.3: 1054, 8.0: 1036, 10.0: 988, 12.5: 902, 16.0: 768,
-    20.0: 636, 25.0: 513, 31.5: 405, 40.0: 314, 50.0: 246, 63.0: 186, 80.0: 132,
-    100.0: 88.7, 125.0: 54.0, 160.0: 28.5, 200.0: 15.2, 250.0: 7.9, 315.0: 3.98,
-    400.0: 1.95,
-}  # fmt: skip
-WD_TABLE = {
-    0.1: 62.4, 0.125: 97.3, 0.16: 158, 0.2: 243, 0.25: 365, 0.315: 530, 0.4: 713,
-    0.5: 853, 0.63: 944, 0.8: 992, 1.0: 1011, 1.25: 1008, 1.6: 968, 2.0: 890, 2.5: 776,
-    3.15: 642, 4.0: 512, 5.0: 409, 6.3: 323, 8.0: 253, 12.5: 161, 16.0: 125, 20.0: 100,
-    25.0: 80.0, 31.5: 63.2, 40.0: 49.4, 50.0: 38.8, 63.0: 29.5, 80.0: 21.1, 100.0: 14.1,
-}  # fmt: skip
-WE_TABLE = {
-    0.1: 62.5, 0.125: 97.5, 0.16: 159, 0.2: 245, 0.25: 368, 0.315: 536, 0.4: 723,
-    0.5: 862, 0.63: 939, 0.8: 941, 1.0: 880, 1.25: 772, 1.6: 632, 2.0: 512, 2.5: 409,
-    3.15: 323, 4.0: 253, 5.0: 202, 6.3: 160, 8.0: 125, 10.0: 100, 12.5: 80.0, 16.0: 62.5,
-    20.0: 50.0, 25.0: 39.9, 31.5: 31.6, 40.0: 24.7, 50.0: 19.4, 63.0: 14.8, 80.0: 10.5,
-    100.0: 7.07,
-}  # fmt: skip
+ISO_TABLE_3 = Path(__file__).with_name("iso2631_table3.csv")
+"""That table's Wk, Wd and We columns (a blank where the standard prints no value)."""
 
 
-@pytest.mark.parametrize(("name", "table"), [("Wk", WK_TABLE), ("Wd", WD_TABLE), ("We", WE_TABLE)])
-def test_weighting_matches_iso_table(name: str, table: dict[float, float]) -> None:
+def iso_table(name: str) -> dict[float, float]:
+    """Band centre [Hz] -> weighting factor x 1000 of column ``name`` of :data:`ISO_TABLE_3`."""
+    with ISO_TABLE_3.open(newline="", encoding="utf-8") as fh:
+        return {float(r["f_hz"]): float(r[name]) for r in csv.DictReader(fh) if r[name]}
+
+
+@pytest.mark.parametrize("name", ["Wk", "Wd", "We"])
+def test_weighting_matches_iso_table(name: str) -> None:
+    table = iso_table(name)
     f = np.array(list(table))
     expected = np.array(list(table.values())) / 1000.0
     np.testing.assert_allclose(weighting(name).magnitude(f), expected, rtol=ISO_TABLE_RTOL)
 
 
-def test_paper_notes_check_values() -> None:
-    # shared/PAPER-NOTES.md: |Wk| 0.418, 0.482, 0.967, 1.054, 1.036 and |Wd(1 Hz)| 1.011,
+def test_weighting_check_values() -> None:
+    # check values of the weightings: |Wk| 0.418, 0.482, 0.967, 1.054, 1.036 and |Wd(1 Hz)| 1.011,
     # printed to 3 decimals: half a unit of the last digit is 5e-4.
     wk = weighting("Wk").magnitude([0.5, 1.0, 4.0, 6.3, 8.0])
     np.testing.assert_allclose(wk, [0.418, 0.482, 0.967, 1.054, 1.036], atol=1.5e-3)

@@ -10,23 +10,22 @@ import numpy as np
 import pandas as pd
 import pytest
 from scipy import stats
-from tests.analysis.test_selection import synthetic_runs
 
 from fieldkit.analysis.field import FieldResults, FieldSettings, analyse_field, improvement_table
 from fieldkit.analysis.selection import select_best_runs
 from fieldkit.analysis.tables import (
-    PAPER_VALUES,
     ComparisonTable,
     field_vs_simulation_notes,
     fig5_comparison,
     fig8_comparison,
     paper_rate_inconsistencies,
-    paper_table,
     table3_comparison,
     table4_comparison,
 )
 from fieldkit.core.errors import AnalysisError, FieldkitError
+from fieldkit.core.paper import PAPER_VALUES, paper_table
 from fieldkit.core.run import Run
+from tests.analysis.selection_helpers import synthetic_runs
 
 CH = ("body_acc", "pitch_acc", "roll_acc")
 

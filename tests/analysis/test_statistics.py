@@ -83,45 +83,50 @@ def test_improvement_ci_estimate_and_coverage() -> None:
     assert 0.88 <= hits / trials <= 0.99
 
 
-def test_welch_t_test_equals_scipy() -> None:
-    rng = np.random.default_rng(8)
-    a = rng.normal(1.83, 0.10, size=18)
-    b = rng.normal(1.70, 0.05, size=13)
-    for alt in ("two-sided", "greater", "less"):
-        ours = welch_t_test(a, b, alternative=alt)  # type: ignore[arg-type]
-        ref = stats.ttest_ind(a, b, equal_var=False, alternative=alt)
-        assert ours.statistic == pytest.approx(ref.statistic, rel=1e-12)
-        assert ours.p_value == pytest.approx(ref.pvalue, rel=1e-10)
-        assert ours.df == pytest.approx(ref.df, rel=1e-12)
+ALTERNATIVES = ("two-sided", "greater", "less")
 
 
-def test_permutation_test_exact_equals_scipy() -> None:
+def _normal_pair(
+    seed: int, a: tuple[float, float, int], b: tuple[float, float, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Two normal samples, ``a`` then ``b`` = (mean, std, size), from one seeded generator."""
+    rng = np.random.default_rng(seed)
+    return rng.normal(a[0], a[1], size=a[2]), rng.normal(b[0], b[1], size=b[2])
+
+
+@pytest.mark.parametrize("alt", ALTERNATIVES)
+def test_welch_t_test_equals_scipy(alt: str) -> None:
+    a, b = _normal_pair(8, (1.83, 0.10, 18), (1.70, 0.05, 13))
+    ours = welch_t_test(a, b, alternative=alt)  # type: ignore[arg-type]
+    ref = stats.ttest_ind(a, b, equal_var=False, alternative=alt)
+    assert ours.statistic == pytest.approx(ref.statistic, rel=1e-12)
+    assert ours.p_value == pytest.approx(ref.pvalue, rel=1e-10)
+    assert ours.df == pytest.approx(ref.df, rel=1e-12)
+
+
+@pytest.mark.parametrize("alt", ALTERNATIVES)
+def test_permutation_test_exact_equals_scipy(alt: str) -> None:
     # 6 + 6 runs: C(12, 6) = 924 relabellings, enumerated by both.
-    rng = np.random.default_rng(21)
-    a = rng.normal(1.0, 0.2, size=6)
-    b = rng.normal(0.8, 0.2, size=6)
-    for alt in ("two-sided", "greater", "less"):
-        ours = permutation_test(a, b, alternative=alt)  # type: ignore[arg-type]
-        ref = stats.permutation_test(
-            (a, b),
-            lambda x, y, axis=-1: np.mean(x, axis=axis) - np.mean(y, axis=axis),
-            permutation_type="independent",
-            n_resamples=np.inf,
-            alternative=alt,
-            vectorized=True,
-        )
-        assert ours.exact
-        assert ours.n_resamples == 924
-        assert ours.statistic == pytest.approx(ref.statistic, rel=1e-12)
-        assert ours.p_value == pytest.approx(ref.pvalue, rel=1e-12)
+    a, b = _normal_pair(21, (1.0, 0.2, 6), (0.8, 0.2, 6))
+    ours = permutation_test(a, b, alternative=alt)  # type: ignore[arg-type]
+    ref = stats.permutation_test(
+        (a, b),
+        lambda x, y, axis=-1: np.mean(x, axis=axis) - np.mean(y, axis=axis),
+        permutation_type="independent",
+        n_resamples=np.inf,
+        alternative=alt,
+        vectorized=True,
+    )
+    assert ours.exact
+    assert ours.n_resamples == 924
+    assert ours.statistic == pytest.approx(ref.statistic, rel=1e-12)
+    assert ours.p_value == pytest.approx(ref.pvalue, rel=1e-12)
 
 
 def test_permutation_test_monte_carlo_agrees_with_t_test_and_is_seeded() -> None:
     # 20 + 20 normal runs: the permutation and t-test p-values agree closely (both test the
     # difference of means); Monte-Carlo error of 9999 relabellings at p ~ 0.03 is ~0.002.
-    rng = np.random.default_rng(17)
-    a = rng.normal(1.0, 0.3, size=20)
-    b = rng.normal(0.8, 0.3, size=20)
+    a, b = _normal_pair(17, (1.0, 0.3, 20), (0.8, 0.3, 20))
     perm = permutation_test(a, b, seed=4)
     assert not perm.exact
     t = stats.ttest_ind(a, b)

@@ -8,12 +8,12 @@ import sys
 from pathlib import Path
 
 import pytest
-from tests.hostile import fieldkit_capped, run_capped
 
 from fieldkit.campaign import default_plan
 from fieldkit.campaign.plan import write_plan
 from fieldkit.control.registry import shipped_path
 from fieldkit.core.errors import ControllerError
+from tests.hostile import fieldkit_capped, run_capped
 
 CONSOLE_SCRIPT = Path(sys.executable).with_name("fieldkit")
 
@@ -100,7 +100,7 @@ def test_missing_shipped_controller_names_the_package() -> None:
 
 
 def test_simulating_over_a_campaign_replaces_it_and_keeps_other_files(tmp_path: Path) -> None:
-    from fieldkit.campaign.synth import simulate_campaign
+    from fieldkit.campaign.simulate import simulate_campaign
 
     out = tmp_path / "c"
     out.mkdir()

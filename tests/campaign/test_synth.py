@@ -12,7 +12,8 @@ import pytest
 
 from fieldkit.campaign.plan import CampaignPlan, FaultPlan, default_plan
 from fieldkit.campaign.runs import plan_runs
-from fieldkit.campaign.synth import CampaignSummary, simulate_campaign
+from fieldkit.campaign.simulate import simulate_campaign
+from fieldkit.campaign.synth import CampaignSummary
 from fieldkit.recording import open_recording
 
 SEED = 5
@@ -179,3 +180,32 @@ def test_ingest_recovers_the_true_body_rms(campaign: CampaignSummary) -> None:
     # angular accelerations come from differentiated gyro rates, the ingest's own matter)
     assert ingested == pytest.approx(true, rel=0.03)
     assert not [q for q in run.quality if q.code in ("dropout", "speed_band", "truncated")]
+
+
+def test_sensor_readings_become_the_daq_and_imu_streams() -> None:
+    from fieldkit.campaign.daq import sensor_streams
+    from fieldkit.recording import schemas
+    from fieldkit.recording.model import AnalogStream, MessageStream
+    from fieldkit.sensors import ANALOG_CHANNELS, SensorTruth, sensor_set
+
+    n = 2000
+    z = np.zeros(n)
+    truth = SensorTruth(
+        1000.0, z, z, z, z, z, np.zeros((n, 4)), np.zeros((n, 4)), np.full((n, 4), 8e6)
+    )
+    readings = sensor_set("table5").simulate(truth, seed=3, t0_ns=10**18)
+    streams = sensor_streams(readings)
+    assert list(streams) == ["/daq/analog", "/imu", "/imu/mag"]
+    analog, imu, mag = streams["/daq/analog"], streams["/imu"], streams["/imu/mag"]
+    assert isinstance(analog, AnalogStream)
+    assert isinstance(imu, MessageStream)
+    assert isinstance(mag, MessageStream)
+    assert analog.channels == ANALOG_CHANNELS
+    assert analog.volts is readings.volts
+    np.testing.assert_array_equal(analog.block_starts, np.arange(0, n, 10))
+    assert analog.rate_hz == pytest.approx(1000.0)
+    assert (imu.msgtype, mag.msgtype) == (schemas.IMU, schemas.MAGNETIC_FIELD)
+    assert imu.rate_hz == pytest.approx(200.0)
+    assert imu["orientation"] is readings.imu.orientation
+    np.testing.assert_array_equal(mag.stamp_ns, imu.stamp_ns)
+    assert mag.stamp_ns is not imu.stamp_ns  # each stream owns its time arrays

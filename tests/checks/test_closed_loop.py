@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests.checks.replay_helpers import Synthetic, synthetic_run
 
 from fieldkit.checks.closed_loop import closed_loop_replay
 from fieldkit.checks.road_reconstruction import RoadReconstruction, reconstruct_road
 from fieldkit.control.registry import get_controller
 from fieldkit.core.errors import AnalysisError, ParameterError
-from fieldkit.core.signals import CORNERS
+from fieldkit.core.signals import BODY_SIGNALS, CORNERS
 from fieldkit.plant.params import get_preset
-from fieldkit.sim.result import BODY_SIGNALS
+from tests.checks.replay_helpers import Synthetic, synthetic_run
 
 PLANT = get_preset("paper")
 K = "afsa-bp-ts"

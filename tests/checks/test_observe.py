@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests.checks.replay_helpers import Synthetic, synthetic_run
 
 from fieldkit.checks.observe import (
     active_force_estimate,
@@ -18,6 +17,7 @@ from fieldkit.core.errors import AnalysisError, ParameterError
 from fieldkit.core.run import Run
 from fieldkit.core.signals import CORNERS
 from fieldkit.plant.params import get_preset
+from tests.checks.replay_helpers import Synthetic, synthetic_run
 
 PLANT = get_preset("paper")
 

@@ -6,13 +6,13 @@ from typing import Any
 
 import numpy as np
 import pytest
-from tests.checks.replay_helpers import Synthetic, synthetic_run
 
 from fieldkit.checks.replay import lag_by_xcorr, replay_open_loop
 from fieldkit.control.registry import get_controller
 from fieldkit.core.errors import AnalysisError, ParameterError
 from fieldkit.core.run import Run
 from fieldkit.plant.params import get_preset
+from tests.checks.replay_helpers import Synthetic, synthetic_run
 
 PLANT = get_preset("paper")
 K = "afsa-bp-ts"

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from tests.checks.replay_helpers import Synthetic, synthetic_run
 
 from fieldkit.checks.road_reconstruction import (
     RoadReconstructionSettings,
@@ -18,6 +17,7 @@ from fieldkit.core.run import Run, RunMeta
 from fieldkit.core.signals import CORNERS
 from fieldkit.plant.params import get_preset
 from fieldkit.plant.road.section import RoadSection, drive_section
+from tests.checks.replay_helpers import Synthetic, synthetic_run
 
 PLANT = get_preset("paper")
 Q = [f"q_{c}" for c in CORNERS]

@@ -15,9 +15,9 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from tests.hostile import fieldkit_capped
 
 from fieldkit.cli import main
+from tests.hostile import fieldkit_capped
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE = REPO / "recordings" / "sample"

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 import scipy.linalg
 from filterpy.kalman import KalmanFilter
-from test_observer_support import sevendof
 
 from fieldkit.control import observer_kernel as ok
 from fieldkit.control.observer import KalmanObserver, KalmanTuning, build_model
@@ -14,6 +13,7 @@ from fieldkit.control.observer_result import OUTPUT_NAMES, ObserverResult
 from fieldkit.control.tracking import tracking_index
 from fieldkit.core import signals as sig
 from fieldkit.core.errors import AnalysisError, ControllerError, ParameterError
+from tests.control.sevendof_helpers import sevendof
 
 DT = 1e-3
 

@@ -21,6 +21,7 @@ from fieldkit.control.training import (
     train,
 )
 from fieldkit.core.errors import ParameterError, TrainingError
+from fieldkit.core.signals import BODY_SIGNALS
 from fieldkit.sim.tuning.fuzzy import TuningSetup
 
 
@@ -184,7 +185,7 @@ def test_full_state_start_is_the_lqr_peer() -> None:
     b = simulate(plant, road, tuned_lqr(plant, "ideal"), actuator="ideal")
     for ctrl, rtol in ((silent, 1e-12), (fuzzy, 1e-4)):
         a = simulate(plant, road, ctrl, actuator="ideal")
-        for sig in tuning.BODY_SIGNALS:
+        for sig in BODY_SIGNALS:
             np.testing.assert_allclose(a.rms(sig), b.rms(sig), rtol=rtol)
     assert b.rms("body_acc") > 0.0
 

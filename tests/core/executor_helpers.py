@@ -32,6 +32,14 @@ def die_once(item: tuple[str, int]) -> int:
     return n
 
 
+def die_on_one(item: tuple[str, int]) -> int:
+    """Kill this worker process for ``n == 1``, every time; return ``n`` otherwise."""
+    _, n = item
+    if n == 1:
+        os._exit(13)
+    return n
+
+
 def always_die(n: int) -> int:
     """Kill this worker process, every time."""
     os._exit(13)

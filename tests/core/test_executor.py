@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import os
 
 import pytest
-from tests.core.executor_helpers import always_die, die_once, fail_on_three, square_after, thread_env
 
 from fieldkit.core.errors import AnalysisError, ParameterError
 from fieldkit.core.executor import (
@@ -18,6 +18,15 @@ from fieldkit.core.executor import (
     map_runs,
     parse_cluster,
     parse_scheduler,
+    run_calls,
+)
+from tests.core.executor_helpers import (
+    always_die,
+    die_on_one,
+    die_once,
+    fail_on_three,
+    square_after,
+    thread_env,
 )
 
 
@@ -98,6 +107,34 @@ def test_worker_that_always_dies() -> None:
         pytest.raises(ClusterError, match=r"its worker process died 2 times"),
     ):
         ex.map(always_die, [7])
+
+
+def test_a_dead_item_gives_its_on_died_result_and_the_map_goes_on(tmp_path: object) -> None:
+    # Item 1 kills its worker every time; the other items still come back, in item order.
+    marker = str(tmp_path) + "/never"  # type: ignore[operator]
+    done: list[int] = []
+    with ProcessExecutor(2, retries=1) as ex:
+        out = ex.map(
+            die_on_one,
+            [(marker, n) for n in range(4)],
+            on_result=lambda i, r: done.append(i),
+            on_died=lambda i, why: f"item {i}: {why}",
+        )
+    assert out[0] == 0
+    assert out[2:] == [2, 3]
+    assert str(out[1]).startswith("item 1: its worker process died 2 times; look for a crash")
+    assert sorted(done) == [0, 1, 2, 3]  # every item reported once
+
+
+def test_one_task_of_a_pool_runs_here_and_the_calls_keep_their_order() -> None:
+    pool = ProcessExecutor(4)
+    assert isinstance(pool.for_tasks(1), SerialExecutor)
+    assert pool.for_tasks(3) is pool
+    assert (pool.workers_for(0), pool.workers_for(3), pool.workers_for(9)) == (1, 3, 4)
+    calls = [functools.partial(square_after, (n, 0.0)) for n in range(3)]
+    assert run_calls(None, calls) == [0, 1, 4]
+    with pytest.raises(ClusterError, match=r"on item 0 \(fail_on_three\(0\)\)"):
+        run_calls(SerialExecutor(), [functools.partial(fail_on_three, 0)])
 
 
 def test_unreachable_scheduler() -> None:

@@ -11,11 +11,11 @@ import pytest
 
 from fieldkit.campaign import simulate_campaign
 from fieldkit.campaign.plan import CampaignPlan
-from fieldkit.campaign.tasks import simulate_on
+from fieldkit.campaign.simulate import simulate_on
 from fieldkit.checks.tasks import metrics_on, observe_on
 from fieldkit.core.errors import StoreError
 from fieldkit.core.executor import DaskExecutor, ProcessExecutor, SerialExecutor
-from fieldkit.ingest.tasks import ingest_on
+from fieldkit.ingest.batch import ingest_on
 from fieldkit.store import RunStore
 from fieldkit.store.fingerprint import store_fingerprint
 

@@ -9,10 +9,10 @@ import re
 from pathlib import Path
 
 import pytest
-from tests.core.executor_helpers import blas_threads
 from threadpoolctl import threadpool_limits
 
 from fieldkit.core.executor import DaskExecutor, ProcessExecutor, SerialExecutor, map_runs
+from tests.core.executor_helpers import blas_threads
 
 FIELDKIT = Path(__file__).resolve().parents[2] / "fieldkit"
 TASK_THREADS = 1

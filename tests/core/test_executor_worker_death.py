@@ -10,13 +10,12 @@ from pathlib import Path
 
 import dask
 import pytest
-from conftest import SHORT_TIMEOUTS
 
 from fieldkit.core.executor import DaskExecutor, SerialExecutor
-from fieldkit.ingest.batch import BatchReport
-from fieldkit.ingest.tasks import ingest_on
+from fieldkit.ingest.batch import BatchReport, ingest_on
 from fieldkit.store import RunStore
 from fieldkit.store.fingerprint import store_fingerprint
+from tests.dask_helpers import SHORT_TIMEOUTS
 
 
 def _kill_a_busy_worker(ex: DaskExecutor, store: RunStore, deadline_s: float) -> int:

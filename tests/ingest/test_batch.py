@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from tests.ingest.ingest_helpers import make_recording
 
 from fieldkit.ingest.batch import find_recordings, ingest_directory
 from fieldkit.recording.mcap import write_mcap
 from fieldkit.store import RunStore
+from tests.ingest.ingest_helpers import make_recording
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,7 @@
 """Hostile and faulty recordings through ``fieldkit ingest``, in a capped child process.
 
 Each test builds its hostile input in ``tmp_path`` beside a good recording, runs the CLI
-under the memory cap and timeout of :mod:`hostile`, and checks what the user meets: no
+under the memory cap and timeout of :mod:`tests.hostile`, and checks what the user meets: no
 signal, no traceback, no hang, a message naming the file and the cause, the good recording
 still ingested, and the child's peak memory bounded.
 """
@@ -18,13 +18,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.hostile import GIB, fieldkit_capped
-from tests.ingest.ingest_helpers import make_recording
 
-from fieldkit.core.atomic import TEMP_MARK
+from fieldkit.core.atomic import TEMP_MARK, temp_path_for
 from fieldkit.recording.mcap import write_mcap
 from fieldkit.recording.model import Recording
 from fieldkit.store import RunStore
+from tests.hostile import GIB, fieldkit_capped
+from tests.ingest.ingest_helpers import make_recording
+from tests.store.store_helpers import dead_writer_temps
 
 PEAK_BOUND_BYTES = int(1.5 * GIB)
 """Peak RSS of a child ingesting a few small recordings [bytes]: imports plus a few runs."""
@@ -51,6 +52,16 @@ def _ingest(src: Path, store: Path, *extra: str) -> tuple[object, RunStore]:
     result.assert_clean_failure()
     assert result.peak_rss_bytes < PEAK_BOUND_BYTES, result.peak_rss_bytes
     return result, RunStore(store)
+
+
+def _refused(src: Path, store: Path, bad: Path) -> tuple[str, RunStore]:
+    """Ingest ``src`` (see :func:`_ingest`), which fails on ``bad``: the exit status is not
+    0 and the output names ``bad``; the child's output and the store."""
+    result, runs = _ingest(src, store)
+    assert result.returncode != 0  # type: ignore[attr-defined]
+    out: str = result.stdout + result.stderr  # type: ignore[attr-defined]
+    assert str(bad) in out
+    return out, runs
 
 
 # --- item 2: one bad IMU stamp ---------------------------------------------------------
@@ -98,10 +109,7 @@ def test_imu_stamps_spread_beyond_what_the_messages_support_are_refused(
     imu.log_time_ns[:] = imu.stamp_ns
     bad = src / "spread.mcap"
     write_mcap(rec, bad)
-    result, store = _ingest(src, tmp_path / "store")
-    assert result.returncode != 0  # type: ignore[attr-defined]
-    out = result.stdout + result.stderr  # type: ignore[attr-defined]
-    assert str(bad) in out
+    out, store = _refused(src, tmp_path / "store", bad)
     assert "support" in out
     assert [m.run_id for m in store.runs()] == ["test/passive/00"]
 
@@ -117,10 +125,7 @@ def test_run_id_naming_a_failure_row_is_refused(tmp_path: Path) -> None:
     rec.metadata["run_id"] = f"failed:{broken.absolute()}"
     hostile = src / "hostile.mcap"
     write_mcap(rec, hostile)
-    result, store = _ingest(src, tmp_path / "store")
-    assert result.returncode != 0  # type: ignore[attr-defined]
-    out = result.stdout + result.stderr  # type: ignore[attr-defined]
-    assert str(hostile) in out
+    out, store = _refused(src, tmp_path / "store", hostile)
     assert "run id" in out
     assert "':'" in out
     assert "1 ok" in out
@@ -321,13 +326,7 @@ def test_ingest_removes_stale_temporaries_but_not_a_live_writers(tmp_path: Path)
     root = tmp_path / "store"
     store = RunStore(root)
     part = store.runs_dir / "campaign=x" / "controller=y" / "run=z"
-    part.mkdir(parents=True)
-    # a writer that died on this host (its pid is gone)
-    dead = subprocess.Popen([sys.executable, "-c", "pass"])
-    dead.wait()
-    from fieldkit.core.atomic import temp_path_for
-
-    stale = temp_path_for(part / "part-0.parquet", pid=dead.pid)
+    [stale] = dead_writer_temps(part)  # a writer that died on this host (its pid is gone)
     stale.write_bytes(b"x" * 100_000)
     # an older fieldkit's temporary, an hour old
     legacy = part / f"{TEMP_MARK}0123456789ab-part-0.parquet"

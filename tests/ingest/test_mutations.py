@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.ingest.ingest_helpers import make_recording
 
 from fieldkit.ingest.batch import ingest_directory
 from fieldkit.recording.mcap import write_mcap
 from fieldkit.store import RunStore
+from tests.ingest.ingest_helpers import make_recording
 
 N_TRUNCATE, N_FLIP, N_DELETE = 80, 80, 50
 

@@ -7,6 +7,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from fieldkit.core.atomic import sha256_file
+from fieldkit.core.signals import CORNERS
+from fieldkit.ingest.derive import G_MPS2
+from fieldkit.ingest.pipeline import IngestOptions, ingest_path, recording_to_run
+from fieldkit.recording import ChannelMap, write_recording
+from fieldkit.recording.mcap import write_mcap
+from fieldkit.recording.model import MessageStream
+from fieldkit.sensors import sensor_set
+from fieldkit.store import RunStore
 from tests.ingest.ingest_helpers import (
     CORNER,
     DEFL,
@@ -18,16 +28,6 @@ from tests.ingest.ingest_helpers import (
     START_NS,
     make_recording,
 )
-
-from fieldkit.core.atomic import sha256_file
-from fieldkit.core.signals import CORNERS
-from fieldkit.ingest.derive import G_MPS2
-from fieldkit.ingest.pipeline import IngestOptions, ingest_path, recording_to_run
-from fieldkit.recording import ChannelMap, write_recording
-from fieldkit.recording.mcap import write_mcap
-from fieldkit.recording.model import MessageStream
-from fieldkit.sensors import sensor_set
-from fieldkit.store import RunStore
 
 CAL = sensor_set("table5").calibration()
 RIPPLE = 1e-3  # anti-aliasing pass-band ripple (timebase.antialias_taps, 60 dB design)

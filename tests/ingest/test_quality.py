@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests.ingest.ingest_helpers import make_recording
 
 from fieldkit.core.errors import IngestError
 from fieldkit.ingest.pipeline import recording_to_run
@@ -16,6 +15,7 @@ from fieldkit.ingest.quality import (
 )
 from fieldkit.recording.model import MessageStream, Truncation
 from fieldkit.sensors import sensor_set
+from tests.ingest.ingest_helpers import make_recording
 
 TH = QualityThresholds()
 CAL = sensor_set("table5").calibration()

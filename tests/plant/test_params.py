@@ -51,7 +51,7 @@ def test_orifice_coefficient_is_bernoulli() -> None:
     q = h.area_rod_m2 * v
     dp = h.oil_density_kgpm3 / 2.0 * (q / (h.flow_coefficient * h.orifice_area_m2)) ** 2
     assert h.c2_orifice_Ns2pm2 * v * v == pytest.approx(h.area_rod_m2 * dp, rel=1e-12)
-    # the accumulator port term is below 1 % of the damping (PAPER-NOTES)
+    # the accumulator port term is below 1 % of the damping (docs/plant.md)
     assert h.c2_accumulator_Ns2pm2 < 0.01 * h.c2_comp_Ns2pm2
 
 

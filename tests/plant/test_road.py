@@ -2,7 +2,7 @@
 
 Statistical tolerances (PSD tests). A Welch PSD estimate scatters like a chi-square; its
 1/3-octave band means over a total track length L scatter as 1/sqrt(L). Measured over 6
-independent seed sets of exactly the test's configuration (helper H2's report):
+independent seed sets of exactly the test's configuration:
 
 * low bands, 0.05-0.3 1/m, 1000 km of track sampled every 0.2 m: sigma <= 0.7 %, bias
   <= +1.2 % (aliasing of the 0.2 m sampling near 0.3 1/m, window leakage at 0.05 1/m);
@@ -21,8 +21,7 @@ import pytest
 from scipy import signal
 
 from fieldkit.core.errors import ParameterError, RoadError
-from fieldkit.plant.road.iso import third_octave_means
-from fieldkit.plant.road.profile import (
+from fieldkit.plant.road import (
     ISO8608_CLASSES,
     OBSTACLE_PRESETS,
     ROAD_NAMES,
@@ -37,8 +36,9 @@ from fieldkit.plant.road.profile import (
     spatial_psd,
     table3_inputs,
 )
+from tests.plant.road_helpers import band_ratios
 
-# ISO 8608 Table 1, typed in from the standard (PAPER-NOTES.md): class: (mean, lower,
+# ISO 8608 Table 1, typed in from the standard: class: (mean, lower,
 # upper) of Gd(n0) in 1e-6 m^3 at n0 = 0.1 1/m. The module computes these; this is the
 # independent reference.
 ISO_TABLE = {
@@ -53,20 +53,6 @@ ISO_TABLE = {
 }
 
 V_TEST = 25.0  # [m/s]; the spatial PSD does not depend on speed (checked separately)
-
-
-def band_ratios(
-    q: np.ndarray, dx: float, n_lo: float, n_hi: float, reference: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Band centres, Welch band means (mean over columns) and their ratio to ``reference``
-    (default the class-D ISO 8608 PSD), in 1/3-octave bands over [n_lo, n_hi]."""
-    n, g = signal.welch(q, fs=1.0 / dx, nperseg=round(200.0 / dx), axis=0)
-    g = g.mean(axis=1)
-    n, g = n[1:], g[1:]
-    ref = iso8608_psd(n, "D") if reference is None else reference(n)
-    c, m = third_octave_means(n, g, n_lo, n_hi)
-    _, r = third_octave_means(n, ref, n_lo, n_hi)
-    return c, m, m / r
 
 
 def eq8_track_length(convention: str, fs: float, km: float, seeds: range) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 Statistical tolerances (PSD tests) follow the reasoning of ``test_road.py``: band means of a
 Welch estimate scatter as 1/sqrt(track length). Measured over 6 independent seed sets of
-the test configuration (helper H2's report): low bands (0.05-0.3 1/m, 1000 km at
+the test configuration: low bands (0.05-0.3 1/m, 1000 km at
 dx = 0.2 m) sigma <= 0.9 %; high bands (0.3-2 1/m, 60 km at dx = 0.05 m) sigma <= 1.5 %.
 Spectral synthesis is band-limited, so there is no aliasing bias. The bound against ISO
 8608 is 10 % (the section's n_c roll-off is 4 % below ISO 8608 at 0.05 1/m), against the
@@ -17,20 +17,9 @@ import pytest
 from scipy import integrate, interpolate, signal
 
 from fieldkit.core.errors import RoadError
-from fieldkit.plant.road.iso import eq8_psd, iso8608_psd, third_octave_means
+from fieldkit.plant.road.iso import eq8_psd, third_octave_means
 from fieldkit.plant.road.section import Coherence, RoadSection, drive_section
-
-
-def band_means(
-    z: np.ndarray, dx: float, n_lo: float, n_hi: float, ref: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Band centres, Welch band means (mean over columns) and their ratio to ``ref(n)``."""
-    n, g = signal.welch(z, fs=1.0 / dx, nperseg=round(200.0 / dx), axis=0)
-    n, g = n[1:], g.mean(axis=1)[1:]
-    r = iso8608_psd(n, "D") if ref is None else ref(n)
-    c, m = third_octave_means(n, g, n_lo, n_hi)
-    _, rb = third_octave_means(n, r, n_lo, n_hi)
-    return c, m, m / rb
+from tests.plant.road_helpers import band_ratios
 
 
 def profiles(convention: str, dx: float, km: float, seeds: range) -> np.ndarray:
@@ -48,9 +37,9 @@ def profiles(convention: str, dx: float, km: float, seeds: range) -> np.ndarray:
 def test_section_psd_matches_iso8608(convention: str) -> None:
     fac = {"iso": 1.0, "paper": 2.0}[convention]
     z_lo = profiles(convention, 0.2, 50.0, range(20))  # 1000 km
-    c_lo, m_lo, r_lo = band_means(z_lo, 0.2, 0.05, 0.3)
+    c_lo, m_lo, r_lo = band_ratios(z_lo, 0.2, 0.05, 0.3)
     z_hi = profiles(convention, 0.05, 5.0, range(100, 112))  # 60 km
-    c_hi, m_hi, r_hi = band_means(z_hi, 0.05, 0.3, 2.0)
+    c_hi, m_hi, r_hi = band_ratios(z_hi, 0.05, 0.3, 2.0)
     ratio = np.concatenate([r_lo, r_hi]) / fac
     assert np.all(np.abs(ratio - 1.0) < 0.10), ratio
     slope = np.polyfit(
@@ -61,8 +50,8 @@ def test_section_psd_matches_iso8608(convention: str) -> None:
     def exact(n: np.ndarray) -> np.ndarray:
         return eq8_psd(n, 1024e-6, convention=convention)
 
-    _, _, e_lo = band_means(z_lo, 0.2, 0.05, 0.3, exact)
-    _, _, e_hi = band_means(z_hi, 0.05, 0.3, 2.0, exact)
+    _, _, e_lo = band_ratios(z_lo, 0.2, 0.05, 0.3, exact)
+    _, _, e_hi = band_ratios(z_hi, 0.05, 0.3, 2.0, exact)
     assert np.all(np.abs(e_lo - 1.0) < 0.04), e_lo
     assert np.all(np.abs(e_hi - 1.0) < 0.08), e_hi
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fieldkit.campaign.daq import sensor_streams
 from fieldkit.core.signals import CORNERS
 from fieldkit.recording import schemas
 from fieldkit.recording.model import MessageStream, Recording, Stream
@@ -57,7 +58,7 @@ def example_recording(
     sset = sensors or sensor_set("table5")
     truth = example_truth(duration_s, seed)
     readings = sset.simulate(truth, seed=seed + 1, t0_ns=start_ns)
-    streams: dict[str, Stream] = dict(readings.streams())
+    streams: dict[str, Stream] = sensor_streams(readings)
     rng = np.random.default_rng(seed + 2)
 
     def times(rate_hz: float, latency_ns: int = 500_000) -> tuple[np.ndarray, np.ndarray]:

@@ -17,7 +17,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from rosbags.rosbag1 import Writer as Bag1Writer
+
+from fieldkit.core.errors import IngestError, RecordingError
+from fieldkit.recording import MessageStream, open_recording, schemas, write_recording
+from fieldkit.recording.rosbag1 import METADATA_TOPIC
 from tests.hostile import GIB, fieldkit_capped, python_capped
+from tests.recording.example import example_recording
 from tests.recording.hostile_files import (
     MIB,
     big_chunk_bomb,
@@ -27,12 +33,6 @@ from tests.recording.hostile_files import (
     mcap,
     overflow_mcap,
 )
-from rosbags.rosbag1 import Writer as Bag1Writer
-
-from fieldkit.core.errors import IngestError, RecordingError
-from fieldkit.recording import MessageStream, open_recording, schemas, write_recording
-from fieldkit.recording.rosbag1 import METADATA_TOPIC
-from tests.recording.example import example_recording
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE = REPO / "recordings" / "sample" / "afsa-bp-ts-01.mcap"
@@ -324,8 +324,8 @@ def test_ros1_run_record_of_the_wrong_shape_is_an_error(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("edit", "why"),
     [
-        (lambda c: c.update({"fieldkit.core.run": "not json {"}), r"'fieldkit\.run' is not JSON"),
-        (lambda c: c.update({"fieldkit.core.run": 7}), r"'fieldkit\.run' must be a string"),
+        (lambda c: c.update({"fieldkit.run": "not json {"}), r"'fieldkit\.run' is not JSON"),
+        (lambda c: c.update({"fieldkit.run": 7}), r"'fieldkit\.run' must be a string"),
         (lambda c: c.update({"fieldkit.calibration": ["x"]}), r"'fieldkit\.calibration' must"),
     ],
     ids=["not-json", "number", "calibration-list"],
@@ -346,12 +346,12 @@ def test_ros2_custom_data_not_json_fails_cleanly_in_a_batch(tmp_path: Path) -> N
     bag = write_recording(example_recording(1.0, seed=2), tmp_path / "bag2", format="rosbag2")
     meta_path = bag / "metadata.yaml"
     meta = yaml.safe_load(meta_path.read_text())
-    meta["rosbag2_bagfile_information"]["custom_data"]["fieldkit.core.run"] = "{{not json"
+    meta["rosbag2_bagfile_information"]["custom_data"]["fieldkit.run"] = "{{not json"
     meta_path.write_text(yaml.safe_dump(meta))
     folder, store = _batch(tmp_path, bag)
     text, status, _ = _ingest(folder, store)
     line = _line(text, "bag2")
-    assert "custom_data field 'fieldkit.core.run' is not JSON" in line, line
+    assert "custom_data field 'fieldkit.run' is not JSON" in line, line
     assert "a fieldkit bug" not in text
     assert _good_ingested(text), text
     assert status != 0

@@ -6,10 +6,10 @@ import shutil
 from pathlib import Path
 
 import pytest
-from tests.recording.recording_helpers import assert_same_streams
 
 from fieldkit.core.errors import ParameterError, RecordingError
 from fieldkit.recording import Recording, open_recording, sniff, write_recording
+from tests.recording.recording_helpers import assert_same_streams
 
 CASES = [
     ("run.mcap", "mcap", {"compression": "zstd"}),

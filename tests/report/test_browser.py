@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_html_report import Built, built_report
+from tests.report.report_helpers import Built
 
 CHROMIUM = next(
     (p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome")) if p), None
@@ -32,11 +30,6 @@ FLAGS = (
     "--enable-logging=stderr",
     "--v=0",
 )
-
-
-@pytest.fixture(scope="module")
-def built() -> Built:
-    return built_report()
 
 
 def _chromium(tmp: Path, *args: str) -> subprocess.CompletedProcess[str]:

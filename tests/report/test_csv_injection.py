@@ -5,18 +5,15 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
-from tests.analysis.test_selection import synthetic_runs
-
 from fieldkit.analysis.tables import FORMULA_PREFIXES, ComparisonTable, csv_safe
 from fieldkit.core.run import Run
 from fieldkit.store import RunStore
+from tests.analysis.selection_helpers import synthetic_runs
 
 EVIL = '=HYPERLINK("http://evil.example/","click")'
 

@@ -1,106 +1,28 @@
 """The HTML report: one self-contained file, escaped strings, every table as CSV, provenance.
 
-:func:`built_report` builds one report from the in-memory campaign of
-``tests/analysis/test_selection.py`` (plus a run whose metadata holds ``<script>``) and caches
-it for the session, so the HTML, PDF and browser tests share one build (~15 s on one core).
+The ``built`` fixture (``tests/report/conftest.py``) builds one report for the session from
+the in-memory campaign of :mod:`tests.report.report_helpers`, so the HTML, PDF and browser
+tests share one build (~15 s on one core).
 """
 
 from __future__ import annotations
 
-import atexit
 import base64
-import functools
 import re
-import shutil
-import sys
-import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from matplotlib.figure import Figure
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "analysis"))
-from tests.analysis.test_selection import _road, make_run, synthetic_runs
 
 from fieldkit._version import __version__
-from fieldkit.analysis.field import FieldResults, FieldSettings, analyse_field
-from fieldkit.analysis.selection import SelectionResult, select_best_runs
-from fieldkit.analysis.tables import ComparisonTable
 from fieldkit.core.errors import ReportError
-from fieldkit.core.run import Run
-from fieldkit.report.build import ReportPaths, build_report, field_report_sections
-from fieldkit.report.html import FigureBlock, Section, TableBlock, render_html
-from fieldkit.report.provenance import Provenance, collect_provenance
+from fieldkit.report.build import build_report
+from fieldkit.report.html import Section, TableBlock, render_html
+from fieldkit.report.provenance import collect_provenance
+from tests.report.report_helpers import Built
 
-SCRIPT = '<script>alert("pwned")</script>'
 SECTION_KEYS = ["summary", "field", "simulation", "comfort", "quality", "provenance"]
-
-
-@dataclass(frozen=True)
-class Built:
-    paths: ReportPaths
-    runs: list[Run]
-    selection: SelectionResult
-    field: FieldResults
-    sections: list[Section]
-    provenance: Provenance
-    html: str
-
-
-def _campaign() -> list[Run]:
-    runs = synthetic_runs(n_per_controller=4)
-    hostile = make_run(
-        "bp-ts",
-        9,
-        road=_road(7),
-        seed=99,
-        noise=0.4,
-        speed_error=0.03,
-        extra={"operator_notes": SCRIPT, "firmware": "<b>1.2</b> & co"},
-    )
-    return [*runs, hostile]
-
-
-@functools.lru_cache(maxsize=1)
-def built_report() -> Built:
-    """The shared report (built once per test session; removed at exit)."""
-    out = Path(tempfile.mkdtemp(prefix="fieldkit-report-test-"))
-    atexit.register(shutil.rmtree, out, ignore_errors=True)
-    runs = _campaign()
-    sel = select_best_runs(runs)
-    field = analyse_field(runs, sel, settings=FieldSettings(n_resamples=999))
-    table4 = ComparisonTable.build(
-        "table4",
-        "Table 4 - class D, 20 km/h (test values)",
-        {
-            "passive": {"body_acc": 1.47, "pitch_acc": 1.53, "roll_acc": 0.43},
-            "bp-ts": {"body_acc": 1.30, "pitch_acc": 1.40, "roll_acc": 0.30},
-            "afsa-bp-ts": {"body_acc": 1.20, "pitch_acc": 1.35, "roll_acc": 0.28},
-        },
-        paper="table4",
-    )
-    fig = Figure(figsize=(3, 2))
-    fig.subplots().plot([0, 1], [1, 0])
-    sim_fig = FigureBlock.from_figure("fig8", fig, title="Fig. 8 (test)", caption="a line")
-    sections = field_report_sections(
-        runs, sel, field, simulation_tables=[table4], simulation_figures=[sim_fig]
-    )
-    prov = collect_provenance(
-        runs=runs,
-        parameters={"field settings": field.settings},
-        seeds={"campaign": 7, "field statistics": 0},
-        command=["fieldkit", "report", "store", "--out", str(out)],
-    )
-    paths = build_report(sections, out, provenance=prov, title="Test report")
-    return Built(paths, runs, sel, field, sections, prov, paths.html.read_text("utf-8"))
-
-
-@pytest.fixture(scope="module")
-def built() -> Built:
-    return built_report()
 
 
 def test_files_written(built: Built) -> None:

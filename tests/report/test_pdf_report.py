@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,13 +12,11 @@ import pytest
 from matplotlib.figure import Figure
 from PIL import Image
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_html_report import Built, built_report
-
 from fieldkit.core.errors import FieldkitError
 from fieldkit.report.html import FigureBlock, Section, TableBlock, provenance_section
 from fieldkit.report.pdf import weasyprint_available, write_pdf
 from fieldkit.report.provenance import collect_provenance
+from tests.report.report_helpers import Built
 
 POPPLER = shutil.which("pdftoppm") and shutil.which("pdfinfo") and shutil.which("pdftotext")
 needs_poppler = pytest.mark.skipif(
@@ -27,11 +24,6 @@ needs_poppler = pytest.mark.skipif(
     reason="poppler-utils (pdftoppm, pdfinfo, pdftotext) not installed: "
     "apt-get install -y poppler-utils",
 )
-
-
-@pytest.fixture(scope="module")
-def built() -> Built:
-    return built_report()
 
 
 def _pages(pdf: Path) -> int:

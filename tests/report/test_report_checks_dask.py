@@ -9,7 +9,7 @@ import pandas as pd
 from fieldkit.analysis.selection import select_best_runs
 from fieldkit.checks.run_checks import run_checks
 from fieldkit.core.executor import DaskExecutor
-from fieldkit.ingest.tasks import ingest_on
+from fieldkit.ingest.batch import ingest_on
 from fieldkit.store import RunStore
 from fieldkit.store.runstore import runs_from_store
 

@@ -176,33 +176,34 @@ def test_simulate_is_deterministic_by_seed() -> None:
     a = SET.simulate(_truth(), seed=7)
     b = SET.simulate(_truth(), seed=7)
     c = SET.simulate(_truth(), seed=8)
-    assert a.analog.volts.tobytes() == b.analog.volts.tobytes()
-    assert a.imu["linear_acceleration"].tobytes() == b.imu["linear_acceleration"].tobytes()
-    assert a.analog.volts.tobytes() != c.analog.volts.tobytes()
+    assert a.volts.tobytes() == b.volts.tobytes()
+    assert a.imu.linear_acceleration.tobytes() == b.imu.linear_acceleration.tobytes()
+    assert a.volts.tobytes() != c.volts.tobytes()
 
 
 def test_simulated_analog_reads_back_the_truth() -> None:
     r = SET.simulate(_truth(), seed=1)
     cal = SET.calibration()
-    assert r.analog.channels == ANALOG_CHANNELS
-    acc = cal.apply("acc_fl", r.analog.channel("acc_fl"))
+    assert r.channels == ANALOG_CHANNELS
+    assert r.volts.shape == (len(r.stamp_ns), len(ANALOG_CHANNELS))
+    acc = cal.apply("acc_fl", r.channel("acc_fl"))
     # at rest the strut accelerometer reads +1 g, off by its bias (10 mg sigma: 5 sigma bound)
     assert acc.mean() == pytest.approx(G_MPS2, abs=5 * SET.accelerometer.bias_sigma)
-    disp = cal.apply("disp_rr", r.analog.channel("disp_rr"))
+    disp = cal.apply("disp_rr", r.channel("disp_rr"))
     assert disp.mean() == pytest.approx(SET.displacement_static_m, abs=5e-3)
-    press = cal.apply("press_fr", r.analog.channel("press_fr"))
+    press = cal.apply("press_fr", r.channel("press_fr"))
     assert press.mean() == pytest.approx(8e6, abs=5 * SET.pressure.bias_sigma)
 
 
 def test_imu_reads_gravity_in_the_tilted_body_frame() -> None:
     pitch, roll = 0.05, -0.03
     r = SET.simulate(_truth(pitch=pitch, roll=roll), seed=2)
-    assert r.imu.rate_hz == pytest.approx(200.0)
-    f = r.imu["linear_acceleration"].mean(axis=0)
+    assert np.all(np.diff(r.imu_stamp_ns) == 5_000_000)  # 200 Hz
+    f = r.imu.linear_acceleration.mean(axis=0)
     # independent reference: scipy's rotation of the world specific force (0, 0, g)
     expect = Rotation.from_euler("ZYX", [0.0, pitch, roll]).inv().apply([0.0, 0.0, G_MPS2])
     np.testing.assert_allclose(f, expect, atol=5 * N100_MINI.accel.bias_sigma)
-    rpy = rpy_from_quat(r.imu["orientation"]).mean(axis=0)
+    rpy = rpy_from_quat(r.imu.orientation).mean(axis=0)
     np.testing.assert_allclose(rpy[:2], [roll, pitch], atol=5 * N100_MINI.tilt_bias_sigma_rad)
 
 

@@ -13,7 +13,7 @@ from fieldkit.control.linear import Skyhook
 from fieldkit.core.errors import AnalysisError, ParameterError, RoadError
 from fieldkit.core.signals import N_Y
 from fieldkit.plant.params import get_preset
-from fieldkit.plant.road.profile import (
+from fieldkit.plant.road import (
     ObstacleSpec,
     WheelInputs,
     make_wheel_inputs,

@@ -4,18 +4,17 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 import textwrap
 import time
 from pathlib import Path
 
 import pytest
-from tests.store.test_runstore import make_run
 
-from fieldkit.core.atomic import STALE_AGE_S, TEMP_MARK, remove_stale_temps, temp_path_for
+from fieldkit.core.atomic import STALE_AGE_S, TEMP_MARK, remove_stale_temps
 from fieldkit.core.errors import StoreError
 from fieldkit.core.run import Run, RunMeta
 from fieldkit.store import RunStore, validate_run_name
+from tests.store.store_helpers import dead_writer_temps, make_run, python_child
 
 
 def _renamed(run: Run, **changes: object) -> Run:
@@ -86,9 +85,7 @@ def test_run_index_beyond_int64_is_refused_before_writing(tmp_path: Path) -> Non
 
 _LIVE_WRITER = textwrap.dedent(
     """
-    import sys
-    sys.path.insert(0, {tests!r})
-    from tests.store.test_runstore import make_run
+    from tests.store.store_helpers import make_run
     from fieldkit.store import RunStore
     store = RunStore({root!r})
     for i in range({n}):
@@ -104,16 +101,11 @@ def test_cleaning_while_another_process_writes_never_breaks_it(tmp_path: Path) -
     root = tmp_path / "s"
     store = RunStore(root)
     part = store.runs_dir / "campaign=demo" / "controller=passive" / "run=demo%2Fpassive%2F00"
-    part.mkdir(parents=True)
-    dead = subprocess.Popen([sys.executable, "-c", "pass"])
-    dead.wait()
-    leftovers = [temp_path_for(part / "part-0.parquet", pid=dead.pid) for _ in range(3)]
+    leftovers = dead_writer_temps(part, 3)
     for p in leftovers:
         p.write_bytes(b"half a parquet file")
-    script = _LIVE_WRITER.format(tests=str(Path(__file__).parent), root=str(root), n=60)
-    proc = subprocess.Popen(
-        [sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+    script = _LIVE_WRITER.format(root=str(root), n=60)
+    proc = python_child(script, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     removed: list[Path] = []
     while proc.poll() is None:
         removed += remove_stale_temps(store.runs_dir)

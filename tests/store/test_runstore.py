@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 import textwrap
 import time
 from pathlib import Path
@@ -21,41 +20,7 @@ from fieldkit.core.atomic import STALE_AGE_S, TEMP_MARK
 from fieldkit.core.errors import StoreError
 from fieldkit.core.run import QualityFlag, Run, RunMeta
 from fieldkit.store import RunStore, run_from_arrow, run_to_arrow
-
-
-def make_run(
-    index: int = 0,
-    *,
-    controller: str = "passive",
-    campaign: str = "demo",
-    n: int = 400,
-    seed: int = 0,
-    sha: str | None = None,
-    quality: list[QualityFlag] | None = None,
-) -> Run:
-    rng = np.random.default_rng(seed + index)
-    t = np.arange(n) / 200.0
-    data = pd.DataFrame(
-        {
-            "t": t,
-            "body_acc": rng.normal(0.0, 1.8, n),
-            "pitch_acc": rng.normal(0.0, 0.9, n),
-            "speed": np.full(n, 15 / 3.6),
-        }
-    )
-    meta = RunMeta(
-        run_id=f"{campaign}/{controller}/{index:02d}",
-        campaign=campaign,
-        controller=controller,
-        run_index=index,
-        target_speed_mps=15 / 3.6,
-        start_time_ns=1_700_000_000_000_000_000 + index,
-        oil_temperature_start_degc=40.0 + index,
-        source_file=f"/nowhere/{campaign}-{controller}-{index}.mcap",
-        source_sha256=sha or f"{index:064x}",
-        extra={"operator": "test", "seed": seed},
-    )
-    return Run(meta=meta, data=data, quality=list(quality or []))
+from tests.store.store_helpers import make_run, python_child
 
 
 def test_put_get_round_trip_is_exact(tmp_path: Path) -> None:
@@ -234,9 +199,7 @@ def test_catalog_tables_as_pandas(tmp_path: Path) -> None:
 
 _WRITER = textwrap.dedent(
     """
-    import sys
-    sys.path.insert(0, {tests!r})
-    from tests.store.test_runstore import make_run
+    from tests.store.store_helpers import make_run
     from fieldkit.store import RunStore
     store = RunStore({root!r})
     i = 0
@@ -252,10 +215,10 @@ def test_kill_minus_nine_during_puts_leaves_store_consistent(tmp_path: Path) -> 
     """A writer killed (SIGKILL) at random instants never leaves a row without its file,
     a row pointing at other bytes, or a visible partial Parquet file."""
     root = tmp_path / "s"
-    script = _WRITER.format(tests=str(Path(__file__).parent), root=str(root))
+    script = _WRITER.format(root=str(root))
     rng = np.random.default_rng(42)
     for _ in range(4):
-        proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+        proc = python_child(script, stdout=subprocess.PIPE)
         assert proc.stdout is not None
         assert proc.stdout.readline(), "writer died before its first put"
         time.sleep(float(rng.uniform(0.0, 0.3)))

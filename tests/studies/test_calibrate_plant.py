@@ -9,12 +9,11 @@ import numpy as np
 import pytest
 
 from fieldkit.core.errors import ParameterError
+from fieldkit.core.paper import TABLE3_PASSIVE, TABLE4_PASSIVE
 from fieldkit.plant.params import PlantParams, get_preset
 from fieldkit.plant.road.obstacle import table3_inputs
 from fieldkit.sim.engine import simulate
 from fieldkit.studies.calibrate_plant import (
-    TABLE3_PASSIVE,
-    TABLE4_PASSIVE,
     calibrate_paper_preset,
     class_d_roads,
     mean_rms,
@@ -52,7 +51,7 @@ def test_table3_passive_obstacle_ptp() -> None:
 
 
 def test_literal_obstacle_is_far_below_table3() -> None:
-    # the text as printed (both sides, 1 m/s) cannot give Table 3 (PAPER-NOTES)
+    # the text as printed (both sides, 1 m/s) cannot give Table 3 (docs/paper-readings.md)
     r = simulate(PAPER, table3_inputs("obstacle-literal"))
     assert r.ptp("body_acc", 0.0, 10.0) < 0.05 * TABLE3_PASSIVE[0]
     # symmetric input: no roll, up to round-off of the fused multiply-adds (~1e-16)

@@ -9,7 +9,7 @@ import pytest
 
 from fieldkit.campaign.plan import default_plan
 from fieldkit.campaign.runs import plan_runs, simulate_run
-from fieldkit.campaign.synth import TABLE6_PASSIVE
+from fieldkit.core.paper import TABLE6_PASSIVE
 from fieldkit.studies.calibrate_section import calibrate_field_section, passive_rms
 
 

@@ -9,14 +9,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from fieldkit.analysis.tables import paper_table
 from fieldkit.control.fuzzy import ClassicAlpha
 from fieldkit.control.linear import Lqr, Skyhook
 from fieldkit.control.registry import get_controller
 from fieldkit.control.training import AfsaHyper, BpHyper, PsoHyper, TrainHyper, TrainingData, train
 from fieldkit.core.errors import ParameterError
+from fieldkit.core.paper import paper_table
+from fieldkit.core.signals import BODY_SIGNALS
 from fieldkit.plant.params import get_preset
-from fieldkit.plant.road.profile import make_wheel_inputs, table3_inputs
+from fieldkit.plant.road import make_wheel_inputs, table3_inputs
 from fieldkit.sim.engine import simulate
 from fieldkit.studies import tables as studies
 
@@ -45,9 +46,7 @@ def test_table4_passive_row_is_a_direct_simulation() -> None:
     )
     road = make_wheel_inputs("class-d", 20.0 / 3.6, 3.0, seed=0, convention="paper")
     direct = simulate(PLANT, road, None, actuator="ideal")
-    np.testing.assert_array_equal(
-        tab.values["passive"][0], [direct.rms(s) for s in studies.SIGNALS]
-    )
+    np.testing.assert_array_equal(tab.values["passive"][0], [direct.rms(s) for s in BODY_SIGNALS])
     lqr_run = simulate(PLANT, road, get_controller("lqr", actuator="ideal"), actuator="ideal")
     assert tab.effort["lqr"]["rms_force_n"] == pytest.approx(
         float(np.sqrt(np.mean(lqr_run.act_force_n**2, axis=0)).mean()), rel=1e-12
@@ -79,7 +78,7 @@ def test_table3_uses_the_obstacle_of_the_road_module() -> None:
     """Table 3 is ptp over the first 10 s of table3_inputs(): checked against a direct run."""
     tab = studies.comparison_study({}, table="table3", actuator="ideal")
     direct = simulate(PLANT, table3_inputs(), None, actuator="ideal")
-    want = [direct.ptp(s, 0.0, 10.0) for s in studies.SIGNALS]
+    want = [direct.ptp(s, 0.0, 10.0) for s in BODY_SIGNALS]
     np.testing.assert_array_equal(tab.values["passive"][0], want)
     assert tab.seeds == ()
     report = tab.to_report_table()
@@ -139,16 +138,18 @@ def test_registry_builds_the_linear_peers(actuator: str) -> None:
 
 
 def test_command_line_writes_the_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from fieldkit.cli import main
+
     out = tmp_path / "t4.csv"
-    rc = studies.main(
-        ["table4", "--actuator", "ideal", "--seeds", "1", "--controllers", "skyhook",
+    rc = main(
+        ["study", "table4", "--actuator", "ideal", "--seeds", "1", "--controllers", "skyhook",
          "--out", str(out)]
     )  # fmt: skip
     assert rc == 0
     frame = pd.read_csv(out, index_col="controller")
     assert list(frame.index) == ["passive", "skyhook"]
     assert "table4" in capsys.readouterr().out
-    assert studies.main(["table4", "--controllers", "pid", "--seeds", "1"]) == 1
+    assert main(["study", "table4", "--controllers", "pid", "--seeds", "1"]) == 2
     assert "unknown controller 'pid'" in capsys.readouterr().err
 
 
@@ -181,7 +182,7 @@ def test_table4_settled_rms_is_the_rms_after_the_start_up() -> None:
     road = studies.table_roads("table4", PLANT, 1, 6.0)[0]
     direct = simulate(PLANT, road, get_controller("skyhook", actuator="ideal", plant=PLANT),
                       actuator="ideal")  # fmt: skip
-    want = [direct.rms(s, studies.SETTLE_S, None) for s in studies.SIGNALS]
+    want = [direct.rms(s, studies.SETTLE_S, None) for s in BODY_SIGNALS]
     np.testing.assert_allclose(tab.settled["skyhook"][0], want, rtol=1e-12)
     imp = tab.settled_improvement_pct()
     np.testing.assert_allclose(imp["passive"], 0.0, atol=1e-12)

@@ -1,16 +1,13 @@
 """Training of the FNN of Eq. (13): AFSA, BP, PSO-BP and AFSA-BP (Eqs. 14-16, Figs. 7-8).
 
 Front door: :func:`train`. Target and error rate: :mod:`.target`. Command line (writes a
-trained controller file)::
-
-    python -m fieldkit.control.training --method afsa-bp --seed 0 --out model.json
-"""
+trained controller file): ``fieldkit train --method afsa-bp --seed 0 --out model.json``.
+The methods and the training target: ``docs/control.md`` ("Training")."""
 
 from fieldkit.control.training.afsa import AfsaHyper, OptimiserResult, afsa_minimise
 from fieldkit.control.training.bp import BpHyper, bp_train
 from fieldkit.control.training.hybrid import (
     METHODS,
-    PAPER_FINAL_ERROR_RATE_PCT,
     TrainHyper,
     TrainingResult,
     train,
@@ -25,7 +22,6 @@ from fieldkit.control.training.target import (
 __all__ = [
     "ERROR_RATE_DEFINITION",
     "METHODS",
-    "PAPER_FINAL_ERROR_RATE_PCT",
     "AfsaHyper",
     "BpHyper",
     "OptimiserResult",

@@ -1,24 +1,9 @@
 """Artificial fish swarm algorithm (AFSA, §2.2.3, Eq. 14), a seeded minimiser.
 
-Behaviours of each fish ``X_i`` per iteration (Li Xiaolei's AFSA, as the paper lists it):
-
-* **prey** (foraging): up to ``try_number`` times draw ``X_j`` uniformly within the visual
-  range; on the first ``X_j`` with lower cost move ``step * rand`` towards it
-  (Eq. 14, row 1). If none is better, take a **random** move (row 4).
-* **swarm**: the ``n_f`` fish within the visual range have centre ``X_c``; if ``X_c`` is
-  better and the neighbourhood is not crowded (``n_f / N < crowding``) move towards it
-  (row 2), else prey.
-* **follow** (tail-chasing): the best neighbour ``X_max``; if better and not crowded move
-  towards it (row 3), else prey.
-
-Swarm and follow are both tried and the better result is kept (if neither improves the
-fish, it preys; prey falls back to a random move). A bulletin board keeps the best fish
-ever seen. The search runs in coordinates normalised to the box ``[lo, hi]`` (each
-coordinate mapped to ``[0, 1]``) so that one visual range and one step serve parameters of
-different units; ``visual`` and ``step`` are per-coordinate fractions, and Euclidean
-distances are compared with ``visual * sqrt(D)`` (the radius of a cube of side ``visual``
-per coordinate, up to a constant).
-"""
+Prey, swarm and follow behaviours per fish and iteration (Li Xiaolei's AFSA as the paper
+lists it), a bulletin board of the best fish, in coordinates normalised to the box
+``[lo, hi]`` so one visual range and one step serve parameters of different units. The
+behaviours in detail: ``docs/control.md`` ("AFSA, Eq. (14)")."""
 
 from __future__ import annotations
 

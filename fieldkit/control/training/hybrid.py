@@ -1,19 +1,10 @@
 """Training front door: ``train(method, seed, data, hyper) -> TrainingResult``.
 
-Methods (§3.1, Fig. 8):
-
-* ``"bp"``: gradient descent (Eq. 16) from a random start (the paper's point: BP depends
-  on its initial values);
-* ``"afsa"``: AFSA alone (Eq. 14) on the cost of Eq. (15);
-* ``"pso-bp"``: PSO, then BP from the PSO result;
-* ``"afsa-bp"``: AFSA, then BP from the AFSA result (the paper's method, Fig. 7).
-
-The global phases (AFSA, PSO) evaluate the cost on a fixed, seeded subsample of the
-training set (``TrainHyper.batch`` samples) to keep a cost evaluation cheap; BP uses the
-whole training set. The error-rate history is the held-out error rate (definition in
-:mod:`.target`) of the current best parameters after every iteration; a hybrid's history
-is its global phase followed by its BP phase.
-"""
+Methods (§3.1, Fig. 8): ``"bp"`` (Eq. 16 from a random start), ``"afsa"`` (Eq. 14 alone),
+``"pso-bp"`` and ``"afsa-bp"`` (a global phase, then BP; the paper's method, Fig. 7). The
+global phases evaluate the cost on a fixed, seeded subsample of the training set; the
+history is the held-out error rate (:mod:`fieldkit.control.training.target`) after every
+iteration (``docs/control.md``, "Methods")."""
 
 from __future__ import annotations
 
@@ -34,14 +25,6 @@ from fieldkit.core.errors import ParameterError, TrainingError, unknown_name
 METHODS: tuple[str, ...] = ("bp", "afsa", "pso-bp", "afsa-bp")
 """Training methods accepted by :func:`train`."""
 
-PAPER_FINAL_ERROR_RATE_PCT: dict[str, float] = {
-    "afsa": 18.1,
-    "bp": 10.3,
-    "pso-bp": 8.5,
-    "afsa-bp": 3.9,
-}
-"""The paper's final error rates (Fig. 8) [%]; its e' and error rate are undefined."""
-
 
 @dataclass(frozen=True)
 class TrainHyper:
@@ -59,11 +42,8 @@ class TrainHyper:
     w_box
         ``"data"`` (default): the box is ``[0, 2 * max(e')]`` over the training targets
         (capped at the network's output limit), so every method starts and searches where
-        the ideal expansion factors are; ``"fixed"``: ``[w_low, w_high]``. Why: a fixed
-        ``[0, 2]`` box suits factors near 1, but the tuned classic universe of the ideal
-        actuator asks for factors of 0.12-0.6, and the network drawn from ``[0, 2]``
-        started at ~1000 % error; AFSA alone, searching that 126-dimensional box, ended at
-        650 % (measured, ``fieldkit study fig8 --seeds 5``, before this option).
+        the ideal expansion factors are; ``"fixed"``: ``[w_low, w_high]``, which suits
+        factors near 1 only (``docs/control.md``, "Methods").
     """
 
     afsa: AfsaHyper = field(default_factory=AfsaHyper)
@@ -98,7 +78,7 @@ class TrainHyper:
             batch=int(d.get("batch", 400)),
             w_low=float(d.get("w_low", 0.0)),
             w_high=float(d.get("w_high", 2.0)),
-            w_box=str(d.get("w_box", "fixed")),  # files before the option used the box
+            w_box=str(d.get("w_box", "fixed")),  # provenance without w_box: the fixed box
         )
 
 

@@ -1,23 +1,10 @@
 """The FNN training target and the error rate (Eq. 15; the paper never defines ``e'``).
 
-Reading chosen (PAPER-NOTES, "Readings to choose"):
-
-1. The *ideal* expansion factors are found offline: the classic expansion-factor
-   parameters ``(tau_1, eps_1, tau_2, eps_2)`` of the variable-universe controller are
-   optimised in closed loop for the cost ``J`` of Eq. (12) on a training record (a class-D
-   road whose seed is never an evaluation seed), see :mod:`fieldkit.control.tuning`.
-2. The training record is that closed-loop run: at every retained sample the controller's
-   normalised inputs ``x = [a_b, v_b]`` (universe units, per channel) and the ideal
-   factors ``e' = (alpha_1, alpha_2)`` at ``x``.
-3. The samples are split in time: the first ``train_fraction`` of the record trains the
-   network, the rest is held out.
-4. **Error rate** (every error-rate figure states this)::
-
-       error_rate [%] = 100 * ||e - e'||_2 / ||e'||_2
-
-   over all held-out samples and both outputs (Frobenius norms), i.e. the relative RMS
-   error of the predicted expansion factors, the complement of Eq. (9)'s tracking index.
-"""
+``e'`` are the ideal expansion factors of the variable universe optimised in closed loop
+for J (Eq. 12) on a training road (:mod:`fieldkit.sim.tuning.fuzzy`); :class:`TrainingData`
+holds the time-split samples, :func:`error_rate` the error rate
+``100 * ||e - e'||_2 / ||e'||_2`` [%] (:data:`ERROR_RATE_DEFINITION`). The reading:
+``docs/control.md`` ("The target and the error rate")."""
 
 from __future__ import annotations
 
@@ -37,7 +24,8 @@ ERROR_RATE_DEFINITION = (
 
 
 def error_rate(pred: np.ndarray, target: np.ndarray) -> float:
-    """Relative error of predicted expansion factors [%] (see the module docstring)."""
+    """Relative error of predicted expansion factors [%]: ``100 * ||e - e'||_2 / ||e'||_2``
+    over all samples and both outputs."""
     pred = np.asarray(pred, dtype=float)
     target = np.asarray(target, dtype=float)
     if pred.shape != target.shape:

@@ -1,32 +1,12 @@
 """ISO 8608 road roughness: the class table, the displacement PSD, classification, and the
-filtered-white-noise generator of the paper's Eq. (8).
+filtered-white-noise generator of the paper's Eq. (8), corrected.
 
 Units: spatial frequency ``n`` in cycles/m [1/m], displacement PSD ``Gd(n)`` one-sided in
-[m^3] (= m^2 per cycle/m), heights in [m], speeds in [m/s], sample rates in [Hz].
-
-The paper's Eq. (8) and its misprint
-------------------------------------
-The paper prints ``x_e' = -2*pi*v*n0*x_e + 2*pi*sqrt(G(n0))*v*w(t)`` with ``n0 = 0.011``.
-Its gain has the wrong units: ``sqrt(G)*v`` is [m^2.5/s] (G in m^3) where the gain on a
-white noise of unit intensity must be [m/s^0.5]; with ``G`` read at the ISO reference
-frequency it is ``sqrt(v)/n_ref`` times the correct gain in SI numbers (23.6x at 20 km/h,
-i.e. a road 556x too rough). The missing factor is ``n_ref/sqrt(v)``: the PSD must be
-carried from spatial to temporal frequency (``G_t(f) = G_d(f/v)/v``) and the reference
-frequency ``n_ref`` must appear with the power law. The standard first-order form, which
-this module implements, is::
-
-    q'(t) = -2*pi*n_c*v*q(t) + 2*pi*n_ref*sqrt(Gd(n_ref)*v)*w(t)        # Eq. (8), corrected
-
-with ``n_c = 0.011 1/m`` (the paper's "n0", a low-wavenumber cut-off) and
-``n_ref = 0.1 1/m`` (ISO 8608's n0). In space it has the one-sided PSD
-``Gd(n_ref)*n_ref**2 / (n**2 + n_c**2)``, i.e. ISO 8608's ``Gd(n_ref)*(n/n_ref)**-2`` for
-``n >> n_c`` (4.6 % below it at 0.05 1/m, 0.7 % at 0.13 1/m) -- but only if ``w`` has a
-**one-sided** PSD of 1 (two-sided 1/2; per-sample variance ``1/(2*dt)``). That is the
-``"iso"`` convention. The usual unit-intensity white noise (two-sided PSD 1, per-sample
-variance ``1/dt``, Simulink's band-limited white noise with power 1) doubles the PSD: the
-``"paper"`` convention, with which the paper's passive figures (Table 4) are consistent
-(see the README's "Readings of the paper").
-"""
+[m^3], heights in [m], speeds in [m/s], sample rates in [Hz]. The corrected Eq. (8) is
+``q' = -2 pi n_c v q + 2 pi n_ref sqrt(Gd(n_ref) v) w``; the road conventions ``"iso"``
+(the ISO 8608 PSD) and ``"paper"`` (the doubled PSD the paper's Table 4 is consistent with)
+differ in the intensity of ``w``. The misprint and the derivation: ``docs/plant.md``
+("ISO 8608 and Eq. (8)")."""
 
 from __future__ import annotations
 

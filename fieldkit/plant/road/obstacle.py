@@ -1,37 +1,11 @@
-"""Discrete obstacles (Table 3's obstacle test, paper section 3.1(1)).
+"""Discrete obstacles: Table 3's obstacle test (paper section 3.1(1)) and its readings.
 
-The paper's text: "an obstacle excitation with a bulge height of 0.1 m and a length of 5 m
-... the speed of the sprayer was set at 1 m/s ... a simulation time of 20 s", ptp over the
-first 10 s. Read literally (a smooth 0.1 m x 5 m bump under both sides at 1 m/s) this gives
-a body ptp of about 0.07-0.17 m/s^2, 50-100x below Table 3's 7.737 m/s^2, and no roll at
-all while Table 3 reports 2.052 rad/s^2. Table 3 needs input content near 2 Hz under one
-side only. The readings of Table 3's obstacle are kept as presets, all under the left wheels:
-
-``"fast-bump"`` (the default behind the road name ``"obstacle"``)
-    The printed 1-cos bump, 0.1 m high and 5 m long, crossed at 10 m/s (the paper's
-    "1 m/s" read as 10 m/s). It keeps the printed shape and both dimensions, and it is the
-    only reading that reproduces all three passive figures of Table 3 within 15 % with the
-    calibrated ``paper`` plant preset: measured (``fieldkit.studies.calibrate_plant.obstacle_check``)
-    body -11.7 %, pitch +1.7 %, roll +8.6 %. The match is sensitive to speed (9 m/s: body
-    -33 %; 11 m/s: pitch +29 %), because at 10 m/s the rear wheel follows 0.46 s after the
-    front one, about one period of the pitch response, and the two interfere.
-``"short-bump"``
-    A 1-cos bump 0.1 m high and 0.42 m long at 1 m/s (body -9 %, pitch +27 %, roll +14 %).
-``"plateau"``
-    A 5 m long, 0.1 m high plateau with 0.17 m half-cosine ramps at 1 m/s (body -32 %,
-    pitch +54 %, roll +7 %).
-``"literal"`` (the road name ``"obstacle-literal"``)
-    The text as printed: the 1-cos bump 0.1 m x 5 m under both sides at 1 m/s.
-
-What the speed means: geometry is spatial and the caller's speed is always used as given,
-for every road. Each preset's ``nominal_speed_mps`` is the speed at which that reading is
-meant to reproduce Table 3, and the speed :func:`obstacle_inputs` and :func:`table3_inputs`
-use when none is passed. So Table 3 is ``make_wheel_inputs("obstacle", 10.0, 20.0)`` (CLI:
-``--road obstacle --speed 36 --duration 20``), or ``table3_inputs()``; the literal text is
-``make_wheel_inputs("obstacle-literal", 1.0, 20.0)``. The obstacle starts ``start_m`` ahead
-of the front axle, so the front wheels reach it at ``start_m / v`` s (1 s for every preset
-at its nominal speed) and the first 10 s hold the whole event of every preset.
-"""
+The printed obstacle (a 0.1 m x 5 m bump under both sides at 1 m/s) gives a small fraction
+of Table 3's passive accelerations and no roll; :data:`OBSTACLE_PRESETS` keeps the readings
+by name, the default (``"fast-bump"``, road name ``"obstacle"``) being the printed bump under
+the left wheels at 10 m/s. Geometry is spatial and the caller's speed is used as given;
+each preset's ``nominal_speed_mps`` is the speed its reading is meant for. Why each reading
+exists, with the passive figures each gives: ``docs/plant.md`` ("Table 3's obstacle")."""
 
 from __future__ import annotations
 
@@ -136,7 +110,7 @@ OBSTACLE_PRESETS: dict[str, ObstacleSpec] = {
     "plateau": ObstacleSpec(),
     "literal": ObstacleSpec(shape="cosine", ramp_m=0.0, side="both"),
 }
-"""Obstacle readings by name (see the module docstring for why each exists)."""
+"""Obstacle readings by name (why each exists: ``docs/plant.md``, "Table 3's obstacle")."""
 
 DEFAULT_OBSTACLE = "fast-bump"
 """Preset behind the road name ``"obstacle"``."""

@@ -1,15 +1,10 @@
-"""Roads: the wheel inputs of a run.
+"""Roads by name: :func:`make_wheel_inputs`, one run at constant speed (ISO 8608 class roads
+through the corrected Eq. (8), and Table 3's obstacles).
 
-This is the module the engine, the CLI and the campaign use. It gathers
-
-* :class:`WheelInputs`, the record the engine consumes (:mod:`.road_inputs`);
-* ISO 8608 classes, PSD, classification and the Eq. (8) generator (:mod:`.road_iso`);
-* obstacles for Table 3 (:mod:`.road_obstacle`);
-* :func:`make_wheel_inputs`, one run by road name at constant speed.
-
-Corner order is FL, FR, RL, RR everywhere. The rear axle always sees the front axle's
-profile ``wheelbase`` metres later: at constant speed, exactly ``wheelbase / v`` s later.
-"""
+The engine, the CLI and the campaign use this module. Corner order is FL, FR, RL, RR; the
+rear axle sees the front axle's profile ``wheelbase`` metres later, at constant speed
+exactly ``wheelbase / v`` s later. Class roads fade in over :data:`FADE_IN_S` of travel
+(``docs/plant.md``, "The fade-in")."""
 
 from __future__ import annotations
 
@@ -17,67 +12,26 @@ import numpy as np
 
 from fieldkit.core.errors import RoadError, unknown_name
 from fieldkit.plant.road.inputs import WheelInputs
-from fieldkit.plant.road.iso import (
-    CONVENTIONS,
-    ISO8608_CLASSES,
-    N_CUT_PER_M,
-    N_REF_PER_M,
-    Iso8608Fit,
-    RoadClass,
-    classify,
-    eq8_psd,
-    eq8_tracks,
-    iso8608_psd,
-    psd_factor,
-    road_class,
-    spatial_psd,
-)
+from fieldkit.plant.road.iso import ISO8608_CLASSES, eq8_tracks, psd_factor, road_class
 from fieldkit.plant.road.obstacle import (
     DEFAULT_OBSTACLE,
     OBSTACLE_PRESETS,
-    ObstacleSpec,
     _check_run,
     obstacle_inputs,
-    obstacle_preset,
-    table3_inputs,
 )
 
-__all__ = [
-    "CONVENTIONS",
-    "ISO8608_CLASSES",
-    "N_CUT_PER_M",
-    "N_REF_PER_M",
-    "OBSTACLE_PRESETS",
-    "ROAD_NAMES",
-    "Iso8608Fit",
-    "ObstacleSpec",
-    "RoadClass",
-    "WheelInputs",
-    "classify",
-    "eq8_psd",
-    "iso8608_psd",
-    "make_wheel_inputs",
-    "obstacle_inputs",
-    "obstacle_preset",
-    "road_class",
-    "spatial_psd",
-    "table3_inputs",
-]
+__all__ = ["CLASS_ROADS", "FADE_IN_S", "ROAD_NAMES", "make_wheel_inputs"]
 
 CLASS_ROADS: tuple[str, ...] = tuple(f"class-{c.lower()}" for c in ISO8608_CLASSES)
 ROAD_NAMES: tuple[str, ...] = (*CLASS_ROADS, "obstacle", "obstacle-literal")
+"""Valid road names for :func:`make_wheel_inputs` and the CLI."""
 FADE_IN_S = 2.0
 """Default fade-in of the class roads [s of travel], the campaign's lead-in ramp too.
 
-The vehicle starts at rest in its static equilibrium on a flat road, and an Eq. (8) road
-is stationary from its first sample, so without a fade-in every run begins by dropping
-the wheels onto a step of the road's random height. On Table 4's roads that start-up made
-up most of the ideal-actuator RMS (LQR heave 0.174 m/s^2 over 50 s against 0.048 after
-5 s). The roughness therefore rises from zero along the road: a half-cosine window in
-space over ``speed * FADE_IN_S`` metres, starting where the front wheels stand at t = 0,
-so the front wheels see it over the first ``FADE_IN_S`` seconds and the rear wheels the
-same stretch of road a wheelbase later (one road, seen twice)."""
-"""Valid road names for :func:`make_wheel_inputs` and the CLI."""
+The vehicle starts at rest on a flat road and an Eq. (8) road is stationary from its first
+sample, so the roughness rises from zero along the road: a half-cosine window in space over
+``speed * FADE_IN_S`` metres from where the front wheels stand at t = 0; the rear wheels
+read the same faded road a wheelbase later (``docs/plant.md``, "The fade-in")."""
 
 
 def make_wheel_inputs(
@@ -105,7 +59,7 @@ def make_wheel_inputs(
         under the left wheels; Table 3 is ``speed_mps=10.0``, ``duration_s=20``);
         ``"obstacle-literal"``: the paper's text (the same bump under both sides; the
         paper's ``speed_mps=1.0``). See :mod:`fieldkit.plant.road.obstacle` and
-        :func:`table3_inputs`. The speed is always used as given.
+        :func:`fieldkit.plant.road.obstacle.table3_inputs`. The speed is always used as given.
     speed_mps
         Constant ground speed [m/s], > 0 (20 km/h = 5.556 m/s for Table 4).
     duration_s

@@ -1,34 +1,10 @@
-"""A spatial road section that many runs drive over.
+"""A spatial road section that many runs drive over (the field trial of paper section 3.2).
 
-The field trial (paper section 3.2) drives one straight section again and again; runs
-differ in speed, where along the section they start and how far the wheel tracks sit to
-the side. A :class:`RoadSection` is that section as a fixed, seeded surface; each run
-samples it through :func:`drive_section`.
-
-Model
------
-The surface ``z(x, y)`` (``y`` lateral [m], positive to the left of the path's centre
-line) is a zero-mean random field whose longitudinal profiles have the one-sided
-displacement PSD of Eq. (8)'s shape, ``factor * Gd(n0) * n0**2 / (n**2 + n_c**2)``
-(ISO 8608's ``Gd(n0) (n/n0)**-2`` for ``n >> n_c``; factor 1 for the ``iso`` convention, 2
-for ``paper``), and whose cross-spectrum between two profiles ``B`` metres apart is
-``gamma(n, B) * Gd(n)`` with the coherence model of :class:`Coherence`.
-
-It is synthesised spectrally, in closed form in ``y``: at each FFT wavenumber ``n_m`` of the
-section the surface is ``amp_m * (sqrt(rho) c_m + sqrt((1 - rho)/M) sum_l w_ml
-exp(2 pi i k_ml y))`` with independent complex normals ``c_m``, ``w_ml`` and M lateral
-wavenumbers ``k_ml`` drawn from the isotropic surface's lateral spread at ``n_m`` (the
-randomisation method of spectral synthesis). Given the drawn ``k``, each profile is
-Gaussian with exactly the PSD; over the draws the cross-spectrum of two profiles is
-exactly ``gamma * Gd``. A profile at any lateral position is evaluated exactly (no
-interpolation between stored lines), so a lateral offset of the wheel tracks simply moves
-where the wheels sample the same surface. The profiles are periodic over the section
-length (FFT synthesis); runs must stay inside ``[0, L]``.
-
-Along ``x`` each track is a periodic cubic spline through the samples, so ``q`` and
-``dq/dx`` are continuous and the rear axle samples the same spline at
-``x - wheelbase`` exactly.
-"""
+A :class:`RoadSection` is a fixed, seeded random surface ``z(x, y)`` [m] whose profiles have
+Eq. (8)'s PSD shape and whose lateral coherence follows :class:`Coherence`; it is held in
+spectral form, so a profile at any lateral position is exact. :func:`drive_section` samples
+it under the four wheels of one run. The model and its synthesis: ``docs/plant.md``
+("Road sections")."""
 
 from __future__ import annotations
 

@@ -1,25 +1,11 @@
-"""Build the shipped fuzzy controllers (``fieldkit/data/controllers/*.json``).
+"""Build the shipped fuzzy controllers (``fieldkit/data/controllers/<name>_<actuator>.json``).
 
-For one actuator model: tune the fixed-universe controller for J on the training road
-(:func:`.tuning.tune_fuzzy`) in both consequent structures (:data:`.tuning.STRUCTURES`) and
-keep the one with the lower training J; tune its classic variable universe
-(:func:`.tuning.tune_alpha`), log the FNN training record
-(:func:`.tuning.make_training_data`), train the FNN with BP and with AFSA-BP
-(:func:`.hybrid.train`) and write ``ts-fixed``, ``vu-ts``, ``bp-ts`` and ``afsa-bp-ts``.
-When the full-state structure wins, the paper's two-input form is shipped beside it as
-``afsa-bp-ts-2in`` (same pipeline), so the tables can show what the structure is worth.
-Measured at the last build (training J of ts-fixed, ``provenance["structure_j"]``): ideal
-actuator two-input 0.533, full-state 0.0588; valve two-input 2.43424, full-state 2.43431:
-the ideal defaults are full-state, the valve defaults two-input (under the valve the two
-structures tie: the valve, not the information, bounds them). Reproduce with::
-
-    python -m fieldkit.control.training --build-defaults --actuator ideal --seed 0
-    python -m fieldkit.control.training --build-defaults --actuator valve --seed 0
-
-(the linear peers' gains beside them: ``python -m fieldkit.sim.tuning.linear``). Each
-build is deterministic: ``benchmarks/bench_control.py --train`` retrains AFSA-BP from the
-shipped ``vu-ts`` and checks the theta against the shipped ``afsa-bp-ts`` bit for bit.
-"""
+:func:`build_defaults` tunes the fixed-universe controller in both consequent structures,
+keeps the one with the lower training J, tunes its classic variable universe, trains the
+FNN with BP and with AFSA-BP and writes ``ts-fixed``, ``vu-ts``, ``bp-ts``, ``afsa-bp-ts``
+(and the paper's two-input ``afsa-bp-ts-2in`` when the full-state structure wins). Each
+build is deterministic. The pipeline and the structures the shipped files hold:
+``docs/sim.md`` ("The shipped fuzzy controllers")."""
 
 from __future__ import annotations
 
@@ -119,7 +105,7 @@ def build_defaults(
     actuator: str, out_dir: str | Path, *, seed: int = 0, hyper: TrainHyper | None = None
 ) -> dict[str, Path]:
     """Write the four shipped fuzzy controllers for ``actuator`` into ``out_dir`` (and
-    ``afsa-bp-ts-2in`` when the full-state structure wins, see the module docstring)."""
+    ``afsa-bp-ts-2in`` when the full-state structure wins)."""
     out = Path(out_dir)
     tuned = tune_structures(actuator)
     structure_j = {s: tuned[s][1] for s in STRUCTURES}

@@ -1,35 +1,18 @@
 """Closed-loop tuning of the fuzzy controller for J (Eq. 12) and the FNN's training record.
 
-The paper trains "the T-S fuzzy controller ... taking into account the evaluation function"
-``J = RMS(z_b'') + RMS(theta'') + RMS(phi'')`` (Eq. 12) without publishing the result. Here:
-
-1. :func:`tune_fuzzy` chooses the channel scales (acceleration and velocity at the
-   universe edge, output force at ``C``) and the damper-compensation fraction ``gamma`` of
-   the fixed-universe controller by Nelder-Mead on ``J``;
-2. :func:`tune_alpha` then chooses the classic expansion-factor parameters
-   ``(tau_1, eps_1, tau_2, eps_2)`` of the variable universe the same way: these are the
-   *ideal expansion factors* of the FNN target (:mod:`.target`);
-3. :func:`make_training_data` runs the tuned variable-universe controller in closed loop
-   and logs its normalised inputs and ideal factors (the FNN's samples).
-
-Two consequent structures are tuned (:data:`STRUCTURES`): the paper's two-input form, whose
-channels see the body acceleration and its velocity estimate only, and the full-state form,
-whose consequents also carry the LQR peer's state feedback (``FuzzyController.state_gain``,
-"Full-state consequent" in :mod:`fieldkit.control.fuzzy_controller`). The shipped
-defaults take the structure with the lower training J (:mod:`.defaults`).
-
-Everything runs on **training roads only**: class D at 20 km/h, road convention "paper",
-seeds from :data:`TRAINING_SEEDS` (>= 1000), never the evaluation seeds 0..99 of
-:mod:`fieldkit.studies.tables`. The actuator model is fixed before tuning and each
-actuator gets its own tuning.
-"""
+:func:`tune_fuzzy` chooses the channel scales and the damper compensation of the
+fixed-universe controller, :func:`tune_alpha` the classic variable universe (the FNN's
+ideal expansion factors), and :func:`make_training_data` logs the FNN's samples from a
+closed-loop run; both consequent structures (:data:`STRUCTURES`) are tuned. Everything
+runs on training roads only (:data:`TRAINING_SEEDS`), each actuator on its own. The method
+and its choices: ``docs/sim.md`` ("The fuzzy controllers' tuning")."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.optimize
@@ -40,30 +23,27 @@ from fieldkit.control.fuzzy_kernel import D_X1, D_X2
 from fieldkit.control.gains import force_limit
 from fieldkit.control.training.target import TrainingData
 from fieldkit.core.errors import FieldkitError, TrainingError
-from fieldkit.sim.tuning.linear import first_simplex
+from fieldkit.core.signals import BODY_SIGNALS
+from fieldkit.plant.params import PlantParams
+from fieldkit.sim.tuning.linear import TRAINING_SEED, first_simplex
 
-TRAINING_SEEDS: tuple[int, ...] = (1000, 1001, 1002)
-"""Road seeds tuning and training may use (evaluation uses 0..99)."""
+if TYPE_CHECKING:
+    from fieldkit.control.base import Controller
+    from fieldkit.plant.road.inputs import WheelInputs
+
+TRAINING_SEEDS: tuple[int, ...] = (TRAINING_SEED, TRAINING_SEED + 1, TRAINING_SEED + 2)
+"""Road seeds tuning and training may use (the evaluation seeds are 0..999)."""
 CONTROL_RATE_HZ = 1000.0
-"""Control rate of the shipped fuzzy controllers [Hz], the plant's rate (the issue's "50 s
-closed-loop run at 1 kHz").
-
-The first shipping ran them at 500 Hz to keep the FNN closed loop within the 0.2 s target
-on a slower machine. Measured since (``fieldkit study limits``, training roads, ideal
-actuator, the skyhook peer's gains in linear fuzzy channels): J of Eq. (12) 0.694 at 1 kHz
-against 1.628 at 500 Hz. A high-gain velocity term needs the fast tick, and the 500 Hz
-tuning could only settle for low gains. The cost is in ``benchmarks/bench_control.py``."""
+"""Control rate of the shipped fuzzy controllers [Hz], the plant's rate: a high-gain
+velocity term needs the fast tick (``docs/sim.md``, "Control rate and observer sensors")."""
 OBSERVER_SENSORS: tuple[str, ...] = ("corner_acc", "gyro")
 """Sensors of the fuzzy controllers' observer: the strut-top accelerometers and the gyros.
-
-Measured as above (1 kHz, same gains): J 0.694 without the displacement sensors against
-4.12 with them: with the displacement channels a high skyhook gain on the Kalman velocity
-estimates drives the body (the heave improvement turns to -54 %). The likely cause, not
-shown: the deflection channel ties the estimates to the linear model's strut, whose
-damper differs from the real quadratic one. Fig. 5's observer study keeps its own sensor set
-(:mod:`fieldkit.control.tracking`)."""
+With the displacement sensors a high skyhook gain on the velocity estimates drives the body
+(``docs/sim.md``, "Control rate and observer sensors"); Fig. 5's observer study keeps its
+own sensor set (:mod:`fieldkit.studies.fig5`)."""
 STRUCTURES: tuple[str, ...] = ("two-input", "full-state")
-"""Consequent structures of the fuzzy controllers (see the module docstring)."""
+"""Consequent structures of the fuzzy controllers: the paper's two-input form, and the
+full-state form whose consequents also carry the LQR peer's state feedback."""
 RULES = RuleBase(k_acc=1.0, k_vel=1.0, s_acc=0.5, s_vel=0.5)
 """Rule base of the shipped controllers: unit local gains (the channel scales carry the
 physical gains) stiffening by 50 % from ZO to NB/PB."""
@@ -87,8 +67,7 @@ class TuningSetup:
         Length of each tuning run [s].
     seeds
         Road seeds (training seeds only): the two roads the linear peers are tuned on
-        (:mod:`fieldkit.sim.tuning.linear`). With one road the full-state tuning beat the
-        LQR peer there and lost to it on Table 4's roads (J 0.146 against 0.131).
+        (:mod:`fieldkit.sim.tuning.linear`); one road over-fits the full-state tuning.
     convention
         Road PSD convention (``"paper"``, the one the paper preset is calibrated on).
     rate_hz
@@ -127,14 +106,14 @@ class TuningSetup:
 
 def setup_from_dict(d: dict[str, Any]) -> TuningSetup:
     """Inverse of :meth:`TuningSetup.to_dict` (e.g. a model file's ``provenance["tuning"]``);
-    fields missing from older files take their defaults."""
+    missing fields take their defaults."""
     known = {f: d[f] for f in TuningSetup.__dataclass_fields__ if f in d}
     if "seeds" in known:
         known["seeds"] = tuple(int(v) for v in known["seeds"])
     return TuningSetup(**known)
 
 
-def observer_for(plant: Any, convention: str, rate_hz: float = 1000.0) -> np.ndarray:
+def observer_for(plant: PlantParams, convention: str, rate_hz: float = 1000.0) -> np.ndarray:
     """The packed Kalman observer the fuzzy controllers use (:data:`OBSERVER_SENSORS`;
     design road class D at 20 km/h in ``convention``)."""
     from fieldkit.control.observer import KalmanTuning, observer_pack
@@ -143,15 +122,15 @@ def observer_for(plant: Any, convention: str, rate_hz: float = 1000.0) -> np.nda
     return observer_pack(plant, tuning, 1.0 / rate_hz)
 
 
-def structure_base(plant: Any, setup: TuningSetup) -> tuple[np.ndarray, np.ndarray | None]:
+def structure_base(plant: PlantParams, setup: TuningSetup) -> tuple[np.ndarray, np.ndarray | None]:
     """(packed observer, state gain or None) of the controllers of ``setup.structure``.
 
     Two-input: the accelerometer/gyro observer (:func:`observer_for`), no state term.
     Full-state: the shipped LQR peer for ``setup.actuator``
-    (:func:`fieldkit.control.gains.tuned_lqr`): its observer, which since the peers'
-    observer is designed for the training roads' PSD
-    (:func:`fieldkit.control.gains.peer_tuning`) is the two-input one, and its gain
-    ``K`` (4, 18) on the full estimate (body, wheels, their rates, the four road heights).
+    (:func:`fieldkit.control.gains.tuned_lqr`): its observer (designed for the training
+    roads' PSD, :func:`fieldkit.control.gains.peer_tuning`, the same as the two-input one)
+    and its gain ``K`` (4, 18) on the full estimate (body, wheels, their rates, the four
+    road heights).
     """
     if setup.structure == "two-input":
         return observer_for(plant, setup.convention, setup.rate_hz), None
@@ -162,7 +141,7 @@ def structure_base(plant: Any, setup: TuningSetup) -> tuple[np.ndarray, np.ndarr
 
 
 def controller_from_vector(
-    plant: Any,
+    plant: PlantParams,
     observer: np.ndarray,
     z: np.ndarray,
     *,
@@ -212,7 +191,9 @@ full-state search: its forces are negligible (the body accelerations are the LQR
 to within 1e-4 relative, tested), so the search starts from that peer."""
 
 
-def start_vector(actuator: str, structure: str = "two-input", plant: Any = None) -> np.ndarray:
+def start_vector(
+    actuator: str, structure: str = "two-input", plant: PlantParams | None = None
+) -> np.ndarray:
     """Starting point of the search: an engineer's first guess per actuator (two-input), or
     the LQR peer alone, its three channels idle and no damper compensation (full-state,
     which needs ``plant`` for the body inertias)."""
@@ -231,12 +212,11 @@ def start_vector(actuator: str, structure: str = "two-input", plant: Any = None)
     return z
 
 
-BODY_SIGNALS: tuple[str, str, str] = ("body_acc", "pitch_acc", "roll_acc")
-"""The three RMS terms of J (Eq. 12), in the order they are summed."""
-
-
 def body_rms_rows(
-    plant: Any, roads: Sequence[Any], controller: Any, actuator: str
+    plant: PlantParams,
+    roads: Sequence[WheelInputs],
+    controller: Controller | None,
+    actuator: str,
 ) -> np.ndarray | None:
     """(n_roads, 3) RMS of body, pitch and roll acceleration of ``controller`` on each road,
     or None when any run fails (unstable or diverged). The one road loop of the fuzzy
@@ -277,7 +257,7 @@ class _Evaluator:
             return 1e3  # unstable or diverged: worse than any working controller
         total = 0.0
         for b, p, r in rows:
-            total += b + p + r  # Eq. (12), summed road by road as before
+            total += b + p + r  # Eq. (12), summed road by road
         return total / len(self.inputs)
 
 
@@ -330,10 +310,9 @@ def tune_fuzzy(
     With ``prescan`` (the default) each channel in turn (heave, pitch, roll) first takes the
     best of a grid of linear inertial / skyhook pairs (:data:`PRESCAN_K_RATIOS` x
     :data:`PRESCAN_SKYHOOK`, 60 runs in all), the start vector kept when no pair beats it;
-    Nelder-Mead then refines all ten parameters. Why: J weighs roll little (its RMS is a
-    quarter of the others' in SI units), so from the engineer's start vector the simplex
-    settled with a nearly idle roll channel; the prescan found 5.7 % lower J under the valve
-    (``fieldkit study limits --actuator valve``, before this change).
+    Nelder-Mead then refines all ten parameters. Why: J weighs roll little, so from the
+    engineer's start vector the simplex settles with a nearly idle roll channel
+    (``docs/sim.md``, "Prescan and first simplex").
     """
     ev = _Evaluator(setup)
     obs, state_gain = structure_base(ev.plant, setup)

@@ -1,35 +1,20 @@
-"""Gain search for the linear peers: minimise J of Eq. (12) on a training road.
+"""Gain search for the linear peers (skyhook, LQR): minimise J of Eq. (12) on training roads.
 
-The training roads are seeded class-D realisations (default seeds 1000 and 1001, 20 s at
-20 km/h, the paper's doubled-PSD convention, as Table 4). Table studies evaluate on other seeds
-(fieldkit's convention: evaluation seeds 0..999, training seeds from 1000 on), so the
-gains are never fitted to the evaluation roads. The actuator model is fixed before the
-search; gains that make the loop diverge score ``inf``.
-
-Search, on the base-10 logarithms of the gains (or weights) inside stated bounds: a third
-of the budget on the class defaults and a Latin-hypercube sample of the box (seeded by the
-training seed), one sweep along each coordinate from the best point, then Nelder-Mead
-(``scipy.optimize.minimize``, first simplex :data:`SIMPLEX_STEP_DECADES` wide) from the best
-point with the rest. Same arguments, same result.
-
-Force limit (:func:`force_limit`). The ideal actuator is unlimited by definition and is
-never capped at the valve's 76 kN; what J costs in force, flow and power is reported
-beside every table (:mod:`fieldkit.studies.tables`). Its tuned peers still carry a
-controller limit of their own, :data:`IDEAL_LIMIT_FACTOR` times the cylinder capacity
-``Ps*A2`` (305 kN on the paper preset), as a start-up guard: before the roads faded in
-(:data:`fieldkit.plant.road.profile.FADE_IN_S`) they started at a random height (up to 12 cm on
-the evaluation seeds) under a vehicle at rest, and the unlimited LQR answered that step
-with > 1 MN and drove the strut out of its stroke (diverged on seed 3 at t = 0.07 s). The
-guard stays for roads made with ``fade_in_s=0`` and for recorded or foreign inputs. Under
-the valve the peers saturate at ``Ps*A2`` itself, which the valve cannot exceed anyway.
-"""
+The training roads are seeded class-D realisations (seeds from :data:`TRAINING_SEED` on,
+never the evaluation seeds 0..999); the actuator model is fixed before the search, and
+gains that make the loop diverge score ``inf``. The search (Latin hypercube, a coordinate
+sweep, then Nelder-Mead on the base-10 logarithms of the gains) is deterministic.
+``fieldkit train --linear`` writes the shipped gains
+(:func:`fieldkit.control.gains.gains_path`). The search and the peers' force limit:
+``docs/sim.md`` ("The linear peers' gain search")."""
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import asdict
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.optimize
@@ -44,20 +29,26 @@ from fieldkit.control.gains import (
 )
 from fieldkit.control.linear import Lqr, LqrWeights, Skyhook, TuneResult
 from fieldkit.control.observer import KalmanTuning
-from fieldkit.core.errors import ControllerError, ParameterError, SimulationError
+from fieldkit.core.errors import ControllerError, ParameterError, SimulationError, unknown_name
+from fieldkit.core.signals import ACTUATORS
+from fieldkit.plant.params import PlantParams
+
+if TYPE_CHECKING:
+    from fieldkit.plant.road.inputs import WheelInputs
+    from fieldkit.sim.result import SimulationResult
 
 TRAINING_SEED = 1000
 """Default seed of the training road (evaluation seeds are below 1000)."""
 
 
-def eq12_cost(result: Any) -> float:
+def eq12_cost(result: SimulationResult) -> float:
     """J of Eq. (12): RMS body + RMS roll + RMS pitch acceleration of a SimulationResult."""
     return float(result.rms("body_acc") + result.rms("pitch_acc") + result.rms("roll_acc"))
 
 
 def _training_road(
     road: str, speed_mps: float, duration_s: float, seed: int, convention: str
-) -> Any:
+) -> WheelInputs:
     from fieldkit.plant.road.profile import make_wheel_inputs
 
     if seed < TRAINING_SEED:
@@ -69,10 +60,8 @@ def _training_road(
 
 
 SIMPLEX_STEP_DECADES = 0.5
-"""Edge of Nelder-Mead's first simplex, in decades of each gain. scipy's default (5 % of
-each coordinate) is a step of 0.03 decades at a log-gain of 0.55: the skyhook search of the
-first shipping left its roll gain at 3.6 N m s/rad, where J is flat, and never found the
-14 % lower J at 1e6 (measured on the training roads)."""
+"""Edge of Nelder-Mead's first simplex, in decades of each gain: scipy's default (5 % of
+each coordinate) is too small a step to leave a region where J is flat."""
 
 
 COORDINATE_POINTS = 8
@@ -101,9 +90,9 @@ def first_simplex(
 
 
 def _search(
-    plant: Any,
+    plant: PlantParams,
     actuator: str,
-    build: Any,
+    build: Callable[[dict[str, float]], Controller],
     names: tuple[str, ...],
     x0: np.ndarray,
     bounds: list[tuple[float, float]],
@@ -187,8 +176,9 @@ def _search(
     return TuneResult(ctrl, best_j, j_passive, best_params, history, training)
 
 
-def tune_skyhook(
-    plant: Any,
+def tune_peer(
+    controller: str,
+    plant: PlantParams,
     actuator: str = "valve",
     *,
     seed: int = TRAINING_SEED,
@@ -200,12 +190,20 @@ def tune_skyhook(
     n_roads: int = 2,
     tuning: KalmanTuning | None = None,
 ) -> TuneResult:
-    """Choose the skyhook gains (heave, pitch, roll, damper compensation) minimising J.
+    """Choose the gains of the linear peer ``controller`` (``"skyhook"`` or ``"lqr"``)
+    minimising J on the training roads.
+
+    Skyhook: the heave, pitch and roll skyhook gains and the damper compensation. LQR: the
+    force, strut and tyre deflection and roll weights; the acceleration weights of body and
+    pitch stay 1 (Eq. 12 weighs its RMS terms equally), the roll weight is searched because
+    J adds RMS values while the LQ cost adds squares.
 
     Parameters
     ----------
+    controller
+        ``"skyhook"`` or ``"lqr"``.
     plant
-        ``PlantParams``.
+        The plant the peer and its observer are designed for.
     actuator
         ``"ideal"`` or ``"valve"``: fixed before the search.
     seed, road, speed_mps, duration_s, convention
@@ -214,22 +212,40 @@ def tune_skyhook(
         Budget of cost evaluations (each ``n_roads`` closed-loop runs).
     n_roads
         Training roads J is averaged over; gains that diverge on any of them are
-        rejected (one road let the LQR search find gains on the edge of stability that
-        diverged on an evaluation road).
+        rejected (on one road the search can find gains on the edge of stability).
     tuning
         Observer noise model (default :func:`peer_tuning` of ``convention``).
     """
     tuning = tuning if tuning is not None else peer_tuning(convention)
-    names = ("c_sky_nspm", "c_pitch_nmsprad", "c_roll_nmsprad", "c_cancel_nspm")
-    x0 = np.log10([30e3, 150e3, 50e3, 10e3])
-    bounds = [(0.0, 6.0), (0.0, 7.0), (0.0, 7.0), (0.0, 5.0)]
+    f_max = force_limit(plant, actuator)
+    build: Callable[[dict[str, float]], Controller]
+    if controller == "skyhook":
+        names = ("c_sky_nspm", "c_pitch_nmsprad", "c_roll_nmsprad", "c_cancel_nspm")
+        x0 = np.log10([30e3, 150e3, 50e3, 10e3])
+        bounds = [(0.0, 6.0), (0.0, 7.0), (0.0, 7.0), (0.0, 5.0)]
 
-    def build(p: dict[str, float]) -> Skyhook:
-        return Skyhook(
-            plant, p["c_sky_nspm"], p["c_pitch_nmsprad"], p["c_roll_nmsprad"],
-            p["c_cancel_nspm"], tuning=tuning, f_max_n=force_limit(plant, actuator),
-        )  # fmt: skip
+        def build(p: dict[str, float]) -> Controller:
+            return Skyhook(
+                plant, p["c_sky_nspm"], p["c_pitch_nmsprad"], p["c_roll_nmsprad"],
+                p["c_cancel_nspm"], tuning=tuning, f_max_n=f_max,
+            )  # fmt: skip
 
+    elif controller == "lqr":
+        names = ("r_force_pn2", "q_defl_pm2", "q_tyre_pm2", "w_roll")
+        x0 = np.log10([1e-9, 1e2, 1e2, 1.0])  # inside the bounds below
+        bounds = [(-12.0, -3.0), (-2.0, 6.0), (-2.0, 6.0), (-1.0, 2.0)]
+
+        def build(p: dict[str, float]) -> Controller:
+            w = LqrWeights(
+                w_acc=(1.0, 1.0, p["w_roll"]),
+                q_defl_pm2=p["q_defl_pm2"],
+                q_tyre_pm2=p["q_tyre_pm2"],
+                r_force_pn2=p["r_force_pn2"],
+            )
+            return Lqr(plant, w, tuning=tuning, f_max_n=f_max)
+
+    else:
+        raise unknown_name("linear peer", controller, ("skyhook", "lqr"))
     return _search(
         plant, actuator, build, names, x0, bounds, road=road, speed_mps=speed_mps,
         duration_s=duration_s, seed=seed, convention=convention, max_evals=max_evals,
@@ -237,52 +253,33 @@ def tune_skyhook(
     )  # fmt: skip
 
 
-def tune_lqr(
-    plant: Any,
-    actuator: str = "valve",
-    *,
-    seed: int = TRAINING_SEED,
-    road: str = "class-d",
-    speed_mps: float = 20.0 / 3.6,
-    duration_s: float = 20.0,
-    convention: str = "paper",
-    max_evals: int = 200,
-    n_roads: int = 2,
-    tuning: KalmanTuning | None = None,
-) -> TuneResult:
-    """Choose the LQR weights (force, strut and tyre deflection, roll) minimising J.
+def tune_skyhook(plant: PlantParams, actuator: str = "valve", **training: Any) -> TuneResult:
+    """Choose the skyhook gains (heave, pitch, roll, damper compensation) minimising J;
+    keyword arguments as :func:`tune_peer`."""
+    return tune_peer("skyhook", plant, actuator, **training)
 
-    The acceleration weights of body and pitch stay 1 (Eq. 12 weighs its RMS terms
-    equally); the roll weight is searched because J adds RMS values while the LQ cost adds
-    squares. Parameters as :func:`tune_skyhook`.
-    """
-    tuning = tuning if tuning is not None else peer_tuning(convention)
-    names = ("r_force_pn2", "q_defl_pm2", "q_tyre_pm2", "w_roll")
-    x0 = np.log10([1e-9, 1e2, 1e2, 1.0])  # inside the bounds below
-    bounds = [(-12.0, -3.0), (-2.0, 6.0), (-2.0, 6.0), (-1.0, 2.0)]
 
-    def build(p: dict[str, float]) -> Lqr:
-        w = LqrWeights(
-            w_acc=(1.0, 1.0, p["w_roll"]),
-            q_defl_pm2=p["q_defl_pm2"],
-            q_tyre_pm2=p["q_tyre_pm2"],
-            r_force_pn2=p["r_force_pn2"],
-        )
-        return Lqr(plant, w, tuning=tuning, f_max_n=force_limit(plant, actuator))
+def tune_lqr(plant: PlantParams, actuator: str = "valve", **training: Any) -> TuneResult:
+    """Choose the LQR weights (force, strut and tyre deflection, roll) minimising J;
+    keyword arguments as :func:`tune_peer`."""
+    return tune_peer("lqr", plant, actuator, **training)
 
-    return _search(
-        plant, actuator, build, names, x0, bounds, road=road, speed_mps=speed_mps,
-        duration_s=duration_s, seed=seed, convention=convention, max_evals=max_evals,
-        n_roads=n_roads,
-    )  # fmt: skip
+
+def build_command(actuators: tuple[str, ...], max_evals: int) -> str:
+    """The ``fieldkit train --linear`` command line that runs :func:`build_gains` with these
+    arguments: the gains file's provenance (the same arguments, the same text)."""
+    parts = ["fieldkit", "train", "--linear"]
+    if set(actuators) != set(ACTUATORS):
+        parts += [f"--actuator {a}" for a in actuators]
+    return " ".join([*parts, f"--max-evals {max_evals}"])
 
 
 def build_gains(
-    actuators: tuple[str, ...] = ("ideal", "valve"), *, max_evals: int = 200
+    actuators: tuple[str, ...] = tuple(sorted(ACTUATORS)), *, max_evals: int = 200
 ) -> dict[str, Any]:
     """Tune skyhook and LQR for each actuator on the "paper" preset and write
-    :func:`gains_path` (entries of actuators not tuned now are kept); returns the file's
-    content."""
+    :func:`gains_path` (the entries of the other actuators are kept); returns the file's
+    content (``fieldkit train --linear``)."""
     from fieldkit._version import __version__
     from fieldkit.plant.params import get_preset
 
@@ -293,7 +290,7 @@ def build_gains(
         doc = {"actuators": {}}
     doc["format"] = "fieldkit-linear-gains"
     doc["fieldkit_version"] = __version__
-    doc["command"] = "python -m fieldkit.sim.tuning.linear"
+    doc["command"] = build_command(actuators, max_evals)
     for actuator in actuators:
         entry: dict[str, Any] = {}
         for name, fn in (("skyhook", tune_skyhook), ("lqr", tune_lqr)):
@@ -311,19 +308,3 @@ def build_gains(
         doc["actuators"][actuator] = entry
     gains_path().write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     return doc
-
-
-def main(argv: list[str] | None = None) -> int:  # pragma: no cover - the shipping command
-    """``python -m fieldkit.sim.tuning.linear [--actuator ideal|valve]``."""
-    import argparse
-
-    ap = argparse.ArgumentParser(prog="python -m fieldkit.sim.tuning.linear")
-    ap.add_argument("--actuator", action="append", help="ideal and/or valve (default both)")
-    ap.add_argument("--max-evals", type=int, default=200)
-    args = ap.parse_args(argv)
-    build_gains(tuple(args.actuator or ("ideal", "valve")), max_evals=args.max_evals)
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
