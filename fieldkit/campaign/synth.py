@@ -42,6 +42,7 @@ from fieldkit.core.signals import BODY_SIGNALS, CORNERS, D_ALPHA1, D_ALPHA2, D_B
 from fieldkit.recording import schemas
 from fieldkit.recording.model import MessageStream, Recording
 from fieldkit.sensors import SensorTruth, sensor_set
+from fieldkit.sim.result import SimulationResult
 
 MANIFEST = "manifest.json"
 PLAN_FILE = "campaign.toml"
@@ -67,34 +68,42 @@ _OUTPUT_RE = re.compile(
 
 
 # --- one run -----------------------------------------------------------------------------
-def truth_frame(sim: SimulatedRun, every: int = 1) -> pd.DataFrame:
-    """The true signals of the logged window, every ``every``-th simulation sample.
-
-    Columns: ``t`` [s] from the start of the logged window (float64); ``body_acc``
-    [m/s^2], ``pitch_acc``, ``roll_acc`` [rad/s^2], ``z_b_rate`` [m/s], ``pitch_rate``,
-    ``roll_rate`` [rad/s], ``pitch``, ``roll`` [rad], per corner ``zu_rate_*`` [m/s],
-    ``defl_*`` [m], ``defl_rate_*`` [m/s], ``q_*`` [m], ``act_force_*`` [N], ``speed``
-    [m/s] and ``x_rear`` [m] (float32: the truth files stay small).
-    """
-    r, w = sim.result, sim.window
-    idx = np.arange(w.start, w.stop, every)
-    cols: dict[str, Any] = {"t": (idx - w.start) / float(r.metadata["fs_hz"])}
+def truth_columns(result: SimulationResult, idx: np.ndarray) -> dict[str, np.ndarray]:
+    """The true body and corner signals of ``result`` at the sample indices ``idx``, float64:
+    ``body_acc`` [m/s^2], ``pitch_acc``, ``roll_acc`` [rad/s^2], ``z_b_rate`` [m/s],
+    ``pitch_rate``, ``roll_rate`` [rad/s], ``pitch``, ``roll`` [rad], and per corner
+    ``zu_rate_*`` [m/s], ``defl_*`` [m], ``defl_rate_*`` [m/s], ``q_*`` [m], ``act_force_*`` [N]."""
+    cols: dict[str, np.ndarray] = {}
     for j, name in enumerate(BODY_SIGNALS):
-        cols[name] = r.acc[idx, j]
+        cols[name] = result.acc[idx, j]
     for j, name in enumerate(("z_b_rate", "pitch_rate", "roll_rate")):
-        cols[name] = r.x[idx, 7 + j]
-    cols["pitch"] = r.x[idx, 1]
-    cols["roll"] = r.x[idx, 2]
+        cols[name] = result.x[idx, 7 + j]
+    cols["pitch"] = result.x[idx, 1]
+    cols["roll"] = result.x[idx, 2]
     per_corner = {
-        "zu_rate": r.x[idx, 10:14],
-        "defl": r.deflection_m[idx],
-        "defl_rate": r.deflection_rate_mps[idx],
-        "q": r.q_m[idx],
-        "act_force": r.act_force_n[idx],
+        "zu_rate": result.x[idx, 10:14],
+        "defl": result.deflection_m[idx],
+        "defl_rate": result.deflection_rate_mps[idx],
+        "q": result.q_m[idx],
+        "act_force": result.act_force_n[idx],
     }
     for prefix, arr in per_corner.items():
         for i, c in enumerate(CORNERS):
             cols[f"{prefix}_{c}"] = arr[:, i]
+    return cols
+
+
+def truth_frame(sim: SimulatedRun, every: int = 1) -> pd.DataFrame:
+    """The true signals of the logged window, every ``every``-th simulation sample.
+
+    Columns: ``t`` [s] from the start of the logged window (float64), the columns of
+    :func:`truth_columns`, ``speed`` [m/s] and ``x_rear`` [m] (float32: the truth files
+    stay small).
+    """
+    r, w = sim.result, sim.window
+    idx = np.arange(w.start, w.stop, every)
+    cols: dict[str, Any] = {"t": (idx - w.start) / float(r.metadata["fs_hz"])}
+    cols.update(truth_columns(r, idx))
     cols["speed"] = sim.speed_mps[idx - w.start]
     cols["x_rear"] = sim.x_rear_m[idx - w.start]
     frame = pd.DataFrame(cols)

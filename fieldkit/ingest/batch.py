@@ -395,6 +395,10 @@ def ingest_on(
     finally:
         if bar is not None:
             bar.close()
+    # workers of a shared executor keep their connections open: the file alone must hold
+    # the catalog for what reads it next (a report's provenance hashes it)
+    here.catalog.checkpoint()
+    here.catalog.close()
     return BatchReport(
         [done[p] for p in paths],
         time.perf_counter() - t0,

@@ -284,6 +284,15 @@ class Catalog:
             self._pid = os.getpid()
         return self._conn
 
+    def checkpoint(self) -> None:
+        """Move the write-ahead log into the database file, so that the file alone holds the
+        catalog (its size and hash fingerprint the content, as a report's provenance records
+        them) while other processes keep their connections open."""
+        try:
+            self._connection().execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchall()
+        except sqlite3.Error as err:
+            raise StoreError(f"catalog {self.path}: cannot checkpoint ({err})") from err
+
     def close(self) -> None:
         """Close this process's connection (reopened on next use)."""
         if self._conn is not None and self._pid == os.getpid():

@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 from scipy import signal
 
+from fieldkit.campaign.synth import truth_columns
 from fieldkit.control.base import Controller
 from fieldkit.control.observer import KalmanTuning, sensor_noise
 from fieldkit.control.observer_result import measurements_from_states
@@ -116,19 +117,5 @@ def synthetic_run(
         extra={"actuator": actuator},
     )
     run = Run(meta=meta, data=pd.DataFrame(cols))
-    truth: dict[str, np.ndarray] = {"t": t}
-    for j, nm in enumerate(("body_acc", "pitch_acc", "roll_acc")):
-        truth[nm] = res.acc[idx, j]
-    for j, nm in enumerate(("z_b_rate", "pitch_rate", "roll_rate")):
-        truth[nm] = res.x[idx, 7 + j]
-    per_corner = {
-        "zu_rate": res.x[idx, 10:14],
-        "defl": res.deflection_m[idx],
-        "defl_rate": res.deflection_rate_mps[idx],
-        "q": res.q_m[idx],
-        "act_force": res.act_force_n[idx],
-    }
-    for prefix, arr in per_corner.items():
-        for i, c in enumerate(CORNERS):
-            truth[f"{prefix}_{c}"] = arr[:, i]
+    truth: dict[str, np.ndarray] = {"t": t, **truth_columns(res, idx)}
     return Synthetic(run, pd.DataFrame(truth), res, inputs, slice(first, n, step), step)

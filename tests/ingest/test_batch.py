@@ -133,3 +133,29 @@ def test_ingest_killed_at_random_points_leaves_a_consistent_store(tmp_path: Path
     assert report.n_ok + report.n_skipped == 6
     assert store.verify().complete, str(store.verify())
     assert len(store.runs()) == 6
+
+
+def test_the_catalog_file_alone_holds_the_runs_while_workers_stay_open(
+    tmp_path: Path, sample_recordings: list[Path]
+) -> None:
+    """A shared executor's workers keep their catalog connections open after the stage (the
+    demo runs ingest, studies, checks and report on one pool): the database file, without
+    its write-ahead log, must already hold every run, as a report's provenance hashes it."""
+    import shutil
+    import sqlite3
+
+    from fieldkit.core.executor import ProcessExecutor
+    from fieldkit.ingest.batch import ingest_on
+
+    store = RunStore(tmp_path / "store")
+    with ProcessExecutor(2) as ex:
+        report = ingest_on(ex, sample_recordings, store)
+        copy = tmp_path / "copy.sqlite"
+        shutil.copyfile(store.root / "catalog.sqlite", copy)
+        con = sqlite3.connect(copy)
+        try:
+            n_runs = con.execute("SELECT count(*) FROM runs").fetchone()[0]
+        finally:
+            con.close()
+    assert report.n_ok > 0
+    assert n_runs == report.n_ok
