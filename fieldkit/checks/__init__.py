@@ -17,8 +17,9 @@ stays light. Derivations and the reading of the paper: ``docs/checks.md``.
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from fieldkit.core.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from fieldkit.checks.closed_loop import ClosedLoopReplay, closed_loop_replay
@@ -62,8 +63,4 @@ __all__ = [
     "road_from_section",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    if name in _HOME:
-        return getattr(import_module(f"{__name__}.{_HOME[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_exports(__name__, _HOME)

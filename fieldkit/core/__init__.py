@@ -12,7 +12,8 @@
 * :mod:`.files`, :mod:`.schema` - bounded reading of user-named files, checks of TOML tables;
 * :mod:`.data` - where the shipped data files are;
 * :mod:`.progress`, :mod:`.units` - progress bars and units as people read them;
-* :mod:`.numba_cache` - freshness of numba's on-disk caches.
+* :mod:`.numba_cache` - freshness of numba's on-disk caches;
+* :mod:`.lazy` - a package's public names imported on first use.
 
 The modules are imported by name (``from fieldkit.core.signals import CORNERS``); this
 package imports none of them itself, so that importing one stays cheap.
@@ -24,6 +25,7 @@ __all__ = [
     "errors",
     "executor",
     "files",
+    "lazy",
     "numba_cache",
     "paper",
     "progress",

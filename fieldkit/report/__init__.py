@@ -12,8 +12,9 @@ stays light). How a report is put together: ``docs/report.md``.
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from fieldkit.core.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from fieldkit.report.build import ReportPaths, build_report, report_from_runs
@@ -54,8 +55,4 @@ __all__ = [
     "write_pdf",
 ]
 
-
-def __getattr__(name: str) -> Any:
-    if name in _HOME:
-        return getattr(import_module(f"{__name__}.{_HOME[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_exports(__name__, _HOME)
