@@ -34,10 +34,13 @@ from fieldkit.control.fuzzy import ClassicAlpha, RuleBase
 from fieldkit.control.fuzzy_controller import ChannelScales, FuzzyController
 from fieldkit.core.atomic import NEW_FILE_MODE, atomic_write_bytes
 from fieldkit.core.errors import ControllerError, FieldkitError
+from fieldkit.core.files import MIB, read_bounded_text
 
 FORMAT = "fieldkit-controller"
 FORMAT_VERSION = 2
 """Newest file version written (only when the controller has a state gain)."""
+MAX_MODEL_BYTES = 16 * MIB
+"""Largest controller file read [bytes]; larger files are refused unread."""
 _READABLE_VERSIONS: tuple[int, ...] = (1, 2)
 
 
@@ -118,11 +121,15 @@ def load(path: str | Path) -> FuzzyController:
 def load_with_provenance(path: str | Path) -> tuple[FuzzyController, dict[str, Any]]:
     """Read a controller file; returns ``(controller, provenance)``."""
     path = Path(path)
+    if not path.exists():
+        raise ControllerError(f"controller file {str(path)!r} does not exist")
+    # a regular file of bounded size: a FIFO, a device or a huge file is refused, not read
+    text = read_bounded_text(
+        path, max_bytes=MAX_MODEL_BYTES, what="controller file", error=ControllerError
+    )
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as err:
-        raise ControllerError(f"controller file {str(path)!r} does not exist") from err
-    except (OSError, json.JSONDecodeError) as err:
+        doc = json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as err:
         raise ControllerError(f"cannot read controller file {str(path)!r}: {err}") from err
     if not isinstance(doc, dict):
         raise ControllerError(

@@ -151,6 +151,49 @@ def test_a_fifo_is_refused_where_the_file_is_replaced_atomically(
     assert stat.S_ISFIFO(os.stat(fifo).st_mode)
 
 
+@pytest.mark.parametrize(
+    ("kind", "needle"),
+    [
+        ("fifo", "is not a regular file (a FIFO)"),
+        ("device", "is not a regular file (a character device)"),
+        ("huge", "bytes allowed for it"),
+        ("binary", "is not UTF-8 text"),
+        ("deep", "cannot read controller file"),
+    ],
+)
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--duration", "1", "--controller", "{}"],
+        ["study", "table4", "--seeds", "1", "--controllers", "{}"],
+    ],
+)
+def test_a_hostile_controller_file_is_refused_unread(
+    kind: str, needle: str, argv: list[str], tmp_path: Path
+) -> None:
+    """A controller file named on the command line is read only if it is a regular file of
+    bounded size: a FIFO or a device would block or never end, a huge file would fill
+    memory, nested brackets would exhaust the parser's stack."""
+    model = tmp_path / "model.json"
+    if kind == "fifo":
+        os.mkfifo(model)
+    elif kind == "device":
+        model.symlink_to("/dev/zero")
+    elif kind == "huge":
+        with model.open("wb") as f:
+            f.truncate(64 * 1024**2)  # sparse: 64 MiB of zeros, above the 16 MiB limit
+    elif kind == "binary":
+        model.write_bytes(bytes(range(128, 256)))
+    else:
+        model.write_text("[" * 200_000)
+    done = fieldkit_capped(*(a.format(model) for a in argv), timeout_s=120)
+    done.assert_clean_failure()
+    assert done.returncode == 1
+    line = _one_line(done.stderr)
+    assert needle in line
+    assert str(model) in line
+
+
 # --- item 3: exit statuses and what ingest finds ----------------------------------------
 def test_ingest_of_an_empty_folder_is_a_usage_error(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
