@@ -108,6 +108,27 @@ def read_bounded_text(
         raise error(f"{what} {path}: is not UTF-8 text ({err})") from err
 
 
+def regular_file_size(
+    path: str | Path, *, what: str, error: Callable[[str], FieldkitError] = FieldkitError
+) -> int:
+    """The size of the regular file at ``path`` [bytes], before a library opens it: a FIFO
+    would block the first read and a device be read for ever.
+
+    Raises
+    ------
+    FieldkitError
+        Built by ``error``, naming the file: missing or unreadable, or not a regular file
+        (``what`` says what to give instead, e.g. ``"an MDF file"``).
+    """
+    try:
+        st = os.stat(path)
+    except OSError as err:
+        raise error(f"{path}: cannot be read: {err.strerror or err}") from err
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{path}: is not a regular file (a {file_kind(st.st_mode)}); give {what}")
+    return int(st.st_size)
+
+
 def file_kind(mode: int) -> str:
     """What a file of ``st_mode`` ``mode`` is, in words (``"regular file"``, ``"FIFO"``, ...)."""
     for test, name in (

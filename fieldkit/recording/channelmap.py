@@ -8,6 +8,7 @@ A channel map is a small TOML file (example: ``recordings/channelmap.example.tom
     [imu]                           # sensor_msgs/msg/Imu on any topic ...
     topic = "/sensors/imu/data"
     mount_rpy_deg = [180.0, 0.0, 90.0]   # ... mounted in any orientation (or mount_matrix)
+    orientation = "estimate"        # "recorded" (default) or "estimate": see below
 
     [mag]
     topic = "/sensors/imu/mag"      # sensor_msgs/msg/MagneticField, same mount as the IMU
@@ -16,8 +17,10 @@ A channel map is a small TOML file (example: ``recordings/channelmap.example.tom
     "/vehicle/speed" = "/can/speed"
 
     [analog]                        # fieldkit channel = source channel
-    topic = "/logger/analog"        # a fieldkit_msgs/msg/AnalogBlock topic (omit for CSV)
-    channels = { acc_fl = "AI0", acc_fr = "AI1" }
+    topic = "/logger/analog"        # an AnalogBlock topic or a TDMS/MDF group (omit for CSV)
+    channels = { acc_fl = "AI0", acc_fr = "AI1",          # volts, through the calibration
+                 press_fl = { name = "P FL", unit = "bar", scale = 1.0, offset = 0.0,
+                              range = [0.0, 3.0e7] } }    # engineering units -> SI
 
     calibration = "table5"          # a sensor-set preset, or calibration_file = "cal.json"
 
@@ -28,11 +31,30 @@ A channel map is a small TOML file (example: ``recordings/channelmap.example.tom
     imu = { linear_acceleration = ["ax", "ay", "az"], angular_velocity = ["gx", "gy", "gz"],
             orientation = ["qx", "qy", "qz", "qw"] }
 
+    [can]                           # CAN logs (.blf, .asc): the bus's DBC, relative to the map
+    dbc = "sprayer.dbc"
+    speed = { message = "GroundSpeed", signal = "speed", unit = "km/h" }  # -> /vehicle/speed
+
+A channel entry that is a table names a channel a foreign logger stores in engineering
+units: ``value * scale + offset`` is in ``unit`` (default: the unit the file states), which
+:data:`fieldkit.core.units.SI_UNITS` converts to SI; the channel then carries an identity
+calibration entry (``range`` in SI, else unbounded). An IMU logged as channels of a TDMS/MDF
+group is mapped with ``[imu] group = "/IMU"``, ``fields = { linear_acceleration = [x, y, z],
+angular_velocity = [x, y, z], magnetic_field = [...], orientation = [qx, qy, qz, qw] }`` and
+``units = { linear_acceleration = "g", angular_velocity = "deg/s" }`` (default: the file's
+units, else SI); it becomes ``/imu`` (and ``/imu/mag``) in the body frame.
+
 The mount is the orientation of the IMU's axes in the body frame (x forward, y left, z up):
 ``mount_rpy_deg = [roll, pitch, yaw]`` means ``R_body_imu = Rz(yaw) Ry(pitch) Rx(roll)``;
 ``mount_matrix`` gives ``R_body_imu`` itself (rows: body axes), so ``v_body = R v_imu``.
 Vectors (acceleration, rates, field) are rotated into the body frame and the orientation
 becomes the body's: ``q_world_body = q_world_imu * conj(q_body_imu)``.
+
+``[imu] orientation = "estimate"`` asks ingest to estimate the orientation from the
+accelerometer, gyro and ``[mag]`` (:mod:`fieldkit.ingest.orientation`) even where the file
+has quaternions (a cheap onboard fusion); ``"recorded"`` (default) uses them and estimates
+only where they are absent, zero or not unit. The request reaches ingest as the recording
+metadata ``imu_orientation = "estimate"``.
 """
 
 from __future__ import annotations
@@ -48,11 +70,12 @@ from fieldkit.core import schema as _schema
 from fieldkit.core.errors import FieldkitError, RecordingError
 from fieldkit.core.files import read_bounded_bytes
 from fieldkit.core.schema import Error, load_toml
+from fieldkit.core.units import SI_UNITS, si_conversion
 from fieldkit.recording import schemas
 from fieldkit.recording.csv import numbers, read_table
 from fieldkit.recording.messages import FIELD_MAP
 from fieldkit.recording.model import AnalogStream, MessageStream, Recording, Stream
-from fieldkit.sensors.calibration import Calibration
+from fieldkit.sensors.calibration import Calibration, ChannelCalibration
 from fieldkit.sensors.imu import quat_from_rpy, quat_multiply
 
 TIME_BASES = ("header", "log")
@@ -67,10 +90,21 @@ _KEYS = (
     "calibration",
     "calibration_file",
     "csv",
+    "can",
 )
 """Keys of a channel map's top level."""
-_IMU_KEYS = ("topic", "mount_rpy_deg", "mount_matrix")
+_IMU_KEYS = ("topic", "mount_rpy_deg", "mount_matrix", "orientation", "group", "fields", "units")
+IMU_ORIENTATIONS = ("recorded", "estimate")
+"""Values of ``[imu] orientation``."""
+IMU_ORIENTATION_KEY = "imu_orientation"
+"""Recording metadata key :meth:`ChannelMap.apply` sets to ``"estimate"`` when the map asks
+for the estimate (ingest reads it: :mod:`fieldkit.ingest.orientation`)."""
 _CSV_KEYS = ("time_column", "time_unit", "time_origin_ns", "imu")
+_CAN_KEYS = ("dbc", "speed")
+_CAN_SPEED_KEYS = ("message", "signal", "unit")
+SPEED_UNITS = {unit: f for unit, (si, f, _) in SI_UNITS.items() if si == "m/s"}
+"""Speed unit -> its value in m/s (the speeds of :data:`fieldkit.core.units.SI_UNITS`), for
+``[can] speed``."""
 CALIBRATION_MAX_BYTES = 4 * 1024**2
 """Largest calibration file a channel map may name [bytes]; one is a few kilobytes."""
 
@@ -151,13 +185,29 @@ class ChannelMap:
     imu_topic: str | None = None
     mag_topic: str | None = None
     mount: ImuMount = ImuMount()
+    imu_orientation: str = "recorded"
+    imu_group: str | None = None
+    """``[imu] group``: a TDMS/MDF group (analog topic) whose channels hold the IMU."""
+    imu_fields: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    """``[imu] fields``: IMU field -> the group's channels of its axes (x, y, z[, w])."""
+    imu_units: dict[str, str] = field(default_factory=dict)
+    """``[imu] units``: IMU field -> the unit its channels are in (default: the file's)."""
+    """``[imu] orientation``: ``"recorded"`` (the file's quaternions, estimated only where
+    absent, zero or not unit) or ``"estimate"`` (estimated even where they exist)."""
     topics: dict[str, str] = field(default_factory=dict)
     """Contract topic -> source topic."""
     analog_topic: str | None = None
     analog_channels: dict[str, str] = field(default_factory=dict)
     """fieldkit channel -> source channel (block channel name or CSV column)."""
+    analog_foreign: dict[str, ForeignChannel] = field(default_factory=dict)
+    """fieldkit channel -> its engineering-unit entry (``{ name, unit, scale, offset,
+    range }``): such channels reach ingest in SI with an identity calibration."""
     calibration: Calibration | None = None
     csv: dict[str, Any] = field(default_factory=dict)
+    dbc_path: Path | None = None
+    """``[can] dbc``: the DBC that decodes CAN logs (relative to the map), or None."""
+    can_speed: CanSpeed | None = None
+    """``[can] speed``: the DBC signal that becomes ``/vehicle/speed``."""
 
     @classmethod
     def load(cls, path: str | Path) -> ChannelMap:
@@ -197,16 +247,22 @@ class ChannelMap:
             raise bad(f"time_base {time_base!r} must be one of {TIME_BASES}")
         imu = _sub_table(top, "imu", _IMU_KEYS, bad)
         imu_topic = _optional_str(imu, "topic", "[imu]", bad)
+        imu_group, imu_fields, imu_units = _imu_group(imu, bad)
         mount = _mount(imu, bad)
+        imu_orientation = _optional_str(imu, "orientation", "[imu]", bad) or "recorded"
+        if imu_orientation not in IMU_ORIENTATIONS:
+            raise bad(
+                f"[imu] orientation {imu_orientation!r} must be one of {IMU_ORIENTATIONS} "
+                '("estimate": ingest estimates it from the accelerometer and gyro)'
+            )
         mag = _sub_table(top, "mag", ("topic",), bad)
         mag_topic = _optional_str(mag, "topic", "[mag]", bad)
         topics = _schema.as_str_map(top.get("topics", {}), where="[topics]", error=bad)
         analog = _sub_table(top, "analog", ("topic", "channels"), bad)
         analog_topic = _optional_str(analog, "topic", "[analog]", bad)
-        channels = _schema.as_str_map(
-            analog.get("channels", {}), where="[analog.channels]", error=bad
-        )
+        channels, foreign = _analog_entries(analog.get("channels", {}), bad)
         csv = _csv_section(top, bad)
+        dbc_path, can_speed = _can_section(top, source, bad)
         if "calibration" in top and "calibration_file" in top:
             raise bad("gives both calibration and calibration_file; give one")
         calibration = None
@@ -238,11 +294,18 @@ class ChannelMap:
             imu_topic=imu_topic,
             mag_topic=mag_topic,
             mount=mount,
+            imu_orientation=imu_orientation,
+            imu_group=imu_group,
+            imu_fields=imu_fields,
+            imu_units=imu_units,
             topics=topics,
             analog_topic=analog_topic,
             analog_channels=channels,
+            analog_foreign=foreign,
             calibration=calibration,
             csv=csv,
+            dbc_path=dbc_path,
+            can_speed=can_speed,
         )
 
     def apply(self, rec: Recording) -> Recording:
@@ -262,6 +325,9 @@ class ChannelMap:
                 raise RecordingError(f"{where}: topic {self.imu_topic!r} is not {schemas.IMU}")
             streams["/imu"] = self.mount.to_body(imu, "/imu")
             used.add(self.imu_topic)
+        if self.imu_group:
+            streams.update(self._imu_from_group(rec, where))
+            used.add(self.imu_group)
         if self.mag_topic:
             mag = _need(rec, self.mag_topic, where)
             if not isinstance(mag, MessageStream):
@@ -272,6 +338,9 @@ class ChannelMap:
             s = _need(rec, src, where)
             streams[contract] = replace(s, topic=contract)
             used.add(src)
+        if self.can_speed is not None:
+            streams["/vehicle/speed"] = self.can_speed.twist(rec, where)
+            used.add(self.can_speed.topic)
         if self.analog_topic:
             a = _need(rec, self.analog_topic, where)
             if not isinstance(a, AnalogStream):
@@ -283,11 +352,67 @@ class ChannelMap:
                 streams[topic] = s
         if self.time_base == "log":
             streams = {t: replace(s, stamp_ns=s.log_time_ns.copy()) for t, s in streams.items()}
+        metadata = dict(rec.metadata)
+        if self.imu_orientation == "estimate":
+            metadata[IMU_ORIENTATION_KEY] = "estimate"
         return replace(
             rec,
+            metadata=metadata,
             streams=streams,
-            calibration=rec.calibration if rec.calibration is not None else self.calibration,
+            calibration=self._with_identity(
+                rec.calibration if rec.calibration is not None else self.calibration,
+                streams.get("/daq/analog"),
+            ),
         )
+
+    def _imu_from_group(self, rec: Recording, where: str) -> dict[str, MessageStream]:
+        """``/imu`` (and ``/imu/mag``) from the channels of ``[imu] group``, in SI units and
+        the body frame."""
+        assert self.imu_group is not None
+        a = _need(rec, self.imu_group, where)
+        if not isinstance(a, AnalogStream):
+            raise RecordingError(f"{where}: [imu] group {self.imu_group!r} is not a channel group")
+        names = [c for cols in self.imu_fields.values() for c in cols]
+        missing = [c for c in names if c not in a.channels]
+        if missing:
+            raise RecordingError(
+                f"{where}: [imu] fields name channels {missing} that group {a.topic!r} does "
+                f"not have; it has {list(a.channels)}; fix the names in [imu] fields"
+            )
+        fields: dict[str, NDArray[Any]] = {}
+        for name, cols in self.imu_fields.items():
+            given = {self.imu_units.get(name, a.units.get(c, IMU_SI_UNITS[name])) for c in cols}
+            if len(given) > 1:
+                raise RecordingError(
+                    f"{where}: [imu] {name} channels {list(cols)} are in different units "
+                    f'{sorted(given)}; give units = {{ {name} = "..." }}'
+                )
+            unit = given.pop()
+            conv = si_conversion(unit)
+            if conv is None or conv[0] != IMU_SI_UNITS[name]:
+                raise RecordingError(
+                    f"{where}: [imu] {name} is in unit {unit!r}, which is not a unit of "
+                    f"{IMU_SI_UNITS[name] or 'a unit quaternion'}; give units = {{ {name} = ... }}"
+                )
+            values = np.stack([a.channel(c).astype(np.float64) for c in cols], axis=1)
+            values = values * conv[1] + conv[2]
+            if name == "orientation":  # float32 in the file: back to unit norm
+                norm = np.linalg.norm(values, axis=1, keepdims=True)
+                values = np.divide(values, norm, out=np.zeros_like(values), where=norm > 0)
+            fields[name] = values
+        out: dict[str, MessageStream] = {}
+        mag = fields.pop("magnetic_field", None)
+        si_units = {k: IMU_SI_UNITS[k] for k in fields if IMU_SI_UNITS[k]}
+        t, lt = a.stamp_ns.copy(), a.log_time_ns.copy()
+        imu = MessageStream("/imu", schemas.IMU, lt, t, fields, units=si_units)
+        out["/imu"] = self.mount.to_body(imu, "/imu")
+        if mag is not None:
+            m = MessageStream(
+                "/imu/mag", schemas.MAGNETIC_FIELD, lt.copy(), t.copy(), {"magnetic_field": mag},
+                units={"magnetic_field": "T"},
+            )  # fmt: skip
+            out["/imu/mag"] = self.mount.to_body(m, "/imu/mag")
+        return out
 
     def _analog(self, a: AnalogStream, where: str) -> AnalogStream:
         if not self.analog_channels:
@@ -296,15 +421,62 @@ class ChannelMap:
         if missing:
             raise RecordingError(
                 f"{where}: analog channels {missing} are not in {a.topic!r}; "
-                f"it has {list(a.channels)}"
+                f"it has {list(a.channels)}; fix the names in [analog.channels]"
             )
         idx = [a.channels.index(src) for src in self.analog_channels.values()]
-        return replace(
+        file_units = {
+            ch: a.units[src] for ch, src in self.analog_channels.items() if src in a.units
+        }
+        mapped = replace(
             a,
             topic="/daq/analog",
             channels=tuple(self.analog_channels),
             volts=np.ascontiguousarray(a.volts[:, idx]),
+            units=file_units,
         )
+        return self._to_si(mapped, where)
+
+    def _to_si(self, a: AnalogStream, where: str) -> AnalogStream:
+        """The mapped stream with its engineering-unit channels scaled and converted to SI
+        (``value * scale + offset`` in the entry's unit, then :data:`SI_UNITS`)."""
+        if not self.analog_foreign:
+            return a
+        volts = np.array(a.volts, dtype=np.float32, copy=True)
+        units = dict(a.units)
+        for ch, entry in self.analog_foreign.items():
+            j = a.channels.index(ch)
+            unit = entry.unit if entry.unit is not None else a.units.get(ch)
+            if unit is None:
+                raise RecordingError(
+                    f"{where}: channel {entry.name!r} ({ch}) states no unit in the file; "
+                    'give unit = "..." in its [analog.channels] entry'
+                )
+            conv = si_conversion(unit)
+            if conv is None:
+                raise RecordingError(
+                    f"{where}: channel {entry.name!r} ({ch}) is in unit {unit!r}, which "
+                    "fieldkit cannot convert to SI; give unit = one of the units in "
+                    'docs/formats.md (e.g. "g", "mm", "bar", "deg/s")'
+                )
+            si_unit, factor, offset = conv
+            value = np.asarray(a.volts[:, j], dtype=np.float64) * entry.scale + entry.offset
+            with np.errstate(over="ignore", invalid="ignore"):
+                volts[:, j] = (value * factor + offset).astype(np.float32)
+            units[ch] = si_unit
+        return replace(a, volts=volts, units=units)
+
+    def _with_identity(self, base: Calibration | None, analog: Stream | None) -> Calibration | None:
+        """``base`` with an identity entry (gain 1, offset 0) for every engineering-unit
+        channel of the mapped ``analog`` stream: those channels are in SI already."""
+        if not self.analog_foreign or not isinstance(analog, AnalogStream):
+            return base
+        keep = tuple(c for c in base or () if c.channel not in self.analog_foreign)
+        extra = tuple(
+            e.identity(ch, analog.units.get(ch, "")) for ch, e in self.analog_foreign.items()
+        )
+        if base is None:
+            return Calibration(extra, "channel map")
+        return Calibration(keep + extra, base.sensor_set, dict(base.notes))
 
     def read_csv(self, path: str | Path) -> Recording:
         """Read a CSV from another logger (no fieldkit sidecar) as this map describes."""
@@ -347,7 +519,15 @@ class ChannelMap:
             fields = {k: numbers(table, rows, v, where, np.float64) for k, v in imu_cols.items()}
             imu = MessageStream("/imu", schemas.IMU, t.copy(), t, fields)
             streams["/imu"] = self.mount.to_body(imu, "/imu")
-        return Recording({}, self.calibration, streams, source=source, format="csv")
+        if "/daq/analog" in streams:
+            a = streams["/daq/analog"]
+            assert isinstance(a, AnalogStream)
+            streams["/daq/analog"] = self._to_si(a, where)
+        calibration = self._with_identity(self.calibration, streams.get("/daq/analog"))
+        md: dict[str, str | int | float | bool] = (
+            {IMU_ORIENTATION_KEY: "estimate"} if self.imu_orientation == "estimate" else {}
+        )
+        return Recording(md, calibration, streams, source=source, format="csv")
 
     def _csv_time(self, table: Any, tcol: str, unit: str, where: str) -> NDArray[np.int64]:
         """The time column in integer nanoseconds (scaled by its unit, origin added)."""
@@ -424,6 +604,101 @@ def _mount(imu: dict[str, Any], bad: Error) -> ImuMount:
     return ImuMount()
 
 
+@dataclass(frozen=True)
+class CanSpeed:
+    """``[can] speed = { message, signal, unit }``: a DBC signal as the vehicle's speed."""
+
+    message: str
+    signal: str
+    unit: str | None = None
+    """Unit of the signal (a key of :data:`SPEED_UNITS`); None: the DBC's."""
+
+    @property
+    def topic(self) -> str:
+        """The decoded message's topic, ``/can/<message>``."""
+        return f"/can/{self.message}"
+
+    def twist(self, rec: Recording, where: str) -> MessageStream:
+        """``/vehicle/speed`` (``geometry_msgs/msg/TwistStamped``, linear = [v, 0, 0] [m/s])
+        from the decoded message; rows whose signal did not decode are left out."""
+        s = _need(rec, self.topic, where)
+        if not isinstance(s, MessageStream) or self.signal not in s.fields:
+            raise RecordingError(
+                f"{where}: [can] speed signal {self.signal!r} is not in topic {self.topic!r}"
+            )
+        unit = self.unit or s.units.get(self.signal, "")
+        if unit not in SPEED_UNITS:
+            raise RecordingError(
+                f"{where}: [can] speed signal {self.message}.{self.signal} is in {unit!r}, not "
+                f"a speed unit; give unit = one of {list(SPEED_UNITS)}"
+            )
+        v = np.asarray(s.fields[self.signal], dtype=np.float64) * SPEED_UNITS[unit]
+        ok = np.isfinite(v)
+        zeros = np.zeros((int(ok.sum()), 3))
+        linear = zeros.copy()
+        linear[:, 0] = v[ok]
+        return MessageStream(
+            "/vehicle/speed",
+            schemas.TWIST_STAMPED,
+            s.log_time_ns[ok],
+            s.stamp_ns[ok],
+            {"linear": linear, "angular": zeros},
+            frame_id="base_link",
+            units={"linear": "m/s", "angular": "rad/s"},
+        )
+
+
+def _can_section(
+    top: dict[str, Any], source: str, bad: Error
+) -> tuple[Path | None, CanSpeed | None]:
+    """``[can]``: the DBC (relative to the map) and the speed signal, checked in the DBC."""
+    from fieldkit.recording.can import load_dbc
+
+    table = _sub_table(top, "can", _CAN_KEYS, bad)
+    dbc = None
+    if "dbc" in table:
+        name = _schema.as_str(table["dbc"], where="[can] dbc", error=bad)
+        dbc = Path(source).parent / name
+    if "speed" not in table:
+        return dbc, None
+    sp = _schema.as_table(table["speed"], where="[can] speed", error=bad)
+    _schema.check_keys(sp, _CAN_SPEED_KEYS, where="[can] speed", error=bad)
+    for key in ("message", "signal"):
+        if key not in sp:
+            raise bad(f'[can] speed needs {key} = "..." (the DBC\'s {key} name)')
+    message = _schema.as_str(sp["message"], where="[can] speed message", error=bad)
+    signal = _schema.as_str(sp["signal"], where="[can] speed signal", error=bad)
+    unit = _optional_str(sp, "unit", "[can] speed", bad)
+    if unit is not None and unit not in SPEED_UNITS:
+        raise bad(f"[can] speed unit {unit!r} must be one of {list(SPEED_UNITS)}")
+    if dbc is None:
+        raise bad('[can] speed needs [can] dbc = "file.dbc" to decode the CAN log with')
+    try:
+        db = load_dbc(dbc)
+    except RecordingError as err:
+        raise bad(f"[can] dbc: {err}") from err
+    names = [m.name for m in db.messages]
+    if message not in names:
+        raise bad(
+            f"[can] speed message {message!r} is not in DBC {dbc}"
+            f"{_schema.suggestion(message, names)}; messages: {', '.join(names[:20])}"
+        )
+    signals = [s.name for s in db.get_message_by_name(message).signals]
+    if signal not in signals:
+        raise bad(
+            f"[can] speed signal {signal!r} is not in message {message!r} of DBC {dbc}"
+            f"{_schema.suggestion(signal, signals)}; signals: {', '.join(signals)}"
+        )
+    if unit is None:
+        dbc_unit = db.get_message_by_name(message).get_signal_by_name(signal).unit or ""
+        if dbc_unit not in SPEED_UNITS:
+            raise bad(
+                f"[can] speed signal {message}.{signal} is in {dbc_unit!r} in DBC {dbc}; "
+                f"give unit = one of {list(SPEED_UNITS)}"
+            )
+    return dbc, CanSpeed(message, signal, unit)
+
+
 def _csv_section(top: dict[str, Any], bad: Error) -> dict[str, Any]:
     table = _sub_table(top, "csv", _CSV_KEYS, bad)
     out: dict[str, Any] = {}
@@ -463,3 +738,122 @@ def quat_of_mount(rpy_deg: tuple[float, float, float]) -> NDArray[np.float64]:
     """Quaternion ``(x, y, z, w)`` of a mount given as roll/pitch/yaw [deg] (for tests/docs)."""
     r, p, y = np.radians(rpy_deg)
     return quat_from_rpy(r, p, y)
+
+
+UNBOUNDED = 1e30
+"""Range end of an engineering-unit channel without ``range`` [SI unit]: no saturation."""
+_FOREIGN_KEYS = ("name", "unit", "scale", "offset", "range")
+_SI_KINDS = {"m/s^2": "accelerometer", "m": "displacement", "Pa": "pressure"}
+"""SI unit -> the calibration kind of a foreign channel in it (others: ``"foreign"``)."""
+
+
+@dataclass(frozen=True)
+class ForeignChannel:
+    """``acc_fl = { name = "Accel FL", unit = "g", scale = 1.0, offset = 0.0 }``: a channel
+    a foreign logger stores in engineering units; ``value * scale + offset`` is in ``unit``
+    (None: the unit the file states)."""
+
+    name: str
+    """The channel's name in the file (the TDMS/MDF channel or CSV column)."""
+    unit: str | None = None
+    scale: float = 1.0
+    offset: float = 0.0
+    """Added after ``scale`` [unit]."""
+    range_si: tuple[float, float] | None = None
+    """Rated range in SI units (``range = [lo, hi]``), None: unbounded."""
+
+    def identity(self, channel: str, unit: str) -> ChannelCalibration:
+        """The identity calibration entry of the channel, which arrives in SI ``unit``."""
+        lo, hi = self.range_si or (-UNBOUNDED, UNBOUNDED)
+        return ChannelCalibration(
+            channel, _SI_KINDS.get(unit, "foreign"), unit, 1.0, 0.0, lo, hi, lo, hi,
+            model=f"channel map: {self.name}",
+        )  # fmt: skip
+
+
+def _analog_entries(raw: Any, bad: Error) -> tuple[dict[str, str], dict[str, ForeignChannel]]:
+    """``[analog.channels]``: each entry a source name (volts) or an engineering-unit table."""
+    table = _schema.as_table(raw, where="[analog.channels]", error=bad)
+    names: dict[str, str] = {}
+    foreign: dict[str, ForeignChannel] = {}
+    for ch, entry in table.items():
+        where = f"[analog.channels] {ch}"
+        if not isinstance(entry, dict):
+            names[ch] = _schema.as_str(entry, where=where, error=bad)
+            continue
+        _schema.check_keys(entry, _FOREIGN_KEYS, where=where, error=bad)
+        if "name" not in entry:
+            raise bad(f"{where} needs name = the channel's name in the file")
+        unit = None
+        if "unit" in entry:
+            unit = _schema.as_str(entry["unit"], where=f"{where} unit", error=bad)
+            if si_conversion(unit) is None:
+                raise bad(
+                    f"{where} unit {unit!r} is not a unit fieldkit converts to SI "
+                    "(e.g. g, mm, bar, kPa, MPa, psi, deg, deg/s, km/h; see docs/formats.md)"
+                )
+        scale = _schema.as_float(entry.get("scale", 1.0), where=f"{where} scale", error=bad)
+        offset = _schema.as_float(entry.get("offset", 0.0), where=f"{where} offset", error=bad)
+        if scale == 0.0:
+            raise bad(f"{where} scale must be non-zero")
+        rng = None
+        if "range" in entry:
+            lo, hi = _schema.as_float_list(
+                entry["range"], where=f"{where} range [lo, hi] (SI)", error=bad, length=2
+            )
+            if not lo < hi:
+                raise bad(f"{where} range [{lo:g}, {hi:g}] must have lo < hi")
+            rng = (lo, hi)
+        src = _schema.as_str(entry["name"], where=f"{where} name", error=bad)
+        names[ch] = src
+        foreign[ch] = ForeignChannel(src, unit, scale, offset, rng)
+    return names, foreign
+
+
+IMU_SI_UNITS = {
+    "linear_acceleration": "m/s^2",
+    "angular_velocity": "rad/s",
+    "magnetic_field": "T",
+    "orientation": "",
+}
+"""``[imu] fields`` an IMU logged as channels of a group may give, with their SI units."""
+
+
+def _imu_group(
+    imu: dict[str, Any], bad: Error
+) -> tuple[str | None, dict[str, tuple[str, ...]], dict[str, str]]:
+    """``[imu] group``, ``fields`` and ``units``: an IMU logged as channels of a TDMS/MDF group."""
+    group = _optional_str(imu, "group", "[imu]", bad)
+    if group is None:
+        for key in ("fields", "units"):
+            if key in imu:
+                raise bad(f"[imu] {key} needs [imu] group = the group holding the IMU channels")
+        return None, {}, {}
+    if "topic" in imu:
+        raise bad("[imu] gives both topic and group; give one")
+    if "fields" not in imu:
+        raise bad(
+            "[imu] group needs fields = { linear_acceleration = [x, y, z], "
+            "angular_velocity = [x, y, z] } naming the group's channels"
+        )
+    raw = _schema.as_table(imu["fields"], where="[imu] fields", error=bad)
+    _schema.check_keys(raw, tuple(IMU_SI_UNITS), where="[imu] fields", error=bad)
+    for need in ("linear_acceleration", "angular_velocity"):
+        if need not in raw:
+            raise bad(f"[imu] fields needs {need} = [x, y, z] (channel names)")
+    fields = {
+        name: _schema.as_str_list(
+            cols, where=f"[imu] fields {name}", error=bad, length=4 if name == "orientation" else 3
+        )
+        for name, cols in raw.items()
+    }
+    units = _schema.as_str_map(imu.get("units", {}), where="[imu] units", error=bad)
+    _schema.check_keys(units, tuple(fields), where="[imu] units", error=bad)
+    for name, unit in units.items():
+        conv = si_conversion(unit)
+        if conv is None or conv[0] != IMU_SI_UNITS[name]:
+            raise bad(
+                f"[imu] units {name} = {unit!r} is not a unit of {IMU_SI_UNITS[name] or '1'} "
+                "fieldkit converts (e.g. g, m/s^2, deg/s, rad/s, uT, G)"
+            )
+    return group, {k: tuple(v) for k, v in fields.items()}, units

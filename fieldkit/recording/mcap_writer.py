@@ -86,6 +86,7 @@ def write_mcap_file(
     groups: Sequence[tuple[int, NDArray[np.int64], NDArray[np.uint8]]],
     compression: str,
     chunk_size: int,
+    channel_metadata: Sequence[dict[str, str]] | None = None,
 ) -> None:
     """Write a complete MCAP file (profile ``ros2``, ``cdr`` messages, ``ros2msg`` schemas).
 
@@ -111,6 +112,9 @@ def write_mcap_file(
         ``"zstd"``, ``"lz4"`` or ``"none"``.
     chunk_size
         A chunk is closed once its records exceed this many bytes (as mcap's Writer does).
+    channel_metadata
+        One string map per channel, added to its Channel record (e.g. the value's ``unit``);
+        None: none.
     """
     rb = RecordBuilder()
 
@@ -129,7 +133,10 @@ def write_mcap_file(
             topic=t,
             message_encoding="cdr",
             schema_id=s + 1,
-            metadata={"offered_qos_profiles": ""},
+            metadata={
+                "offered_qos_profiles": "",
+                **(channel_metadata[i] if channel_metadata is not None else {}),
+            },
         )
         for i, (t, s) in enumerate(channels)
     ]

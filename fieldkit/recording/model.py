@@ -48,6 +48,10 @@ METADATA_FIELDS: Mapping[str, type] = {
 
 RUN_METADATA_NAME = "run"
 """Name of the MCAP metadata record (and key prefix elsewhere) holding the run metadata."""
+RUN_PROPERTY = "fieldkit.run"
+"""Where formats of named properties hold the run metadata: ``fieldkit.run.<key>`` entries
+(TDMS root properties, the MDF header comment's ``<common_properties>``); the whole run
+document as JSON under this name itself (fieldkit's exports)."""
 
 
 def encode_metadata(meta: Mapping[str, MetaValue]) -> dict[str, str]:
@@ -263,11 +267,15 @@ class AnalogStream:
     stamp_ns: NDArray[np.int64]
     log_time_ns: NDArray[np.int64]
     volts: NDArray[np.float32]
-    """Raw volts [V], shape ``(n_samples, n_channels)``."""
+    """Raw volts [V], shape ``(n_samples, n_channels)``; a foreign TDMS/MDF group's values
+    as stored, in :attr:`units`."""
     block_starts: NDArray[np.int64]
     """Index of the first sample of each block (length = number of blocks)."""
     frame_id: str = ""
     msgtype: str = "fieldkit_msgs/msg/AnalogBlock"
+    units: dict[str, str] = field(default_factory=dict)
+    """Channel -> unit as the file states it (a foreign TDMS/MDF group's engineering units);
+    empty for fieldkit's own DAQ stream, whose values are volts [V]."""
 
     def __len__(self) -> int:
         return int(self.stamp_ns.shape[0])
@@ -319,7 +327,8 @@ class Recording:
     source: str = ""
     """Path the recording was read from (``""`` for one built in memory)."""
     format: str = ""
-    """``"mcap"``, ``"rosbag1"``, ``"rosbag2"`` or ``"csv"`` once read."""
+    """``"mcap"``, ``"rosbag1"``, ``"rosbag2"``, ``"csv"``, ``"mdf4"``, ``"mdf3"``, ``"tdms"``,
+    ``"blf"`` or ``"asc"`` once read."""
     problems: list[ReadProblem] = field(default_factory=list)
     truncated_at: Truncation | None = None
     """Set when the file ends early; the streams hold its readable part."""

@@ -3,8 +3,9 @@
 The format is found from the content (magic bytes), not only the name: MCAP files start
 with ``\\x89MCAP0\\r\\n``, ROS 1 bags with ``#ROSBAG V2.0``, ROS 2 bags are directories
 with a ``metadata.yaml`` (a ``.db3`` or ``.mcap`` storage file inside one is read as its
-bag), and a
-text file with a comma-separated header line is a CSV export.
+bag), MDF files with ``MDF     `` (version 4 or 3 after it), TDMS files with ``TDSm``,
+Vector BLF CAN logs with ``LOGG``, Vector ASC CAN logs with a ``date``/``base`` header
+line, and a text file with a comma-separated header line is a CSV export.
 """
 
 from __future__ import annotations
@@ -12,17 +13,22 @@ from __future__ import annotations
 from pathlib import Path
 
 from fieldkit.core.errors import RecordingError
+from fieldkit.recording.can import BLF_MAGIC, is_asc, read_can_log
 from fieldkit.recording.channelmap import ChannelMap
 from fieldkit.recording.csv import read_csv
 from fieldkit.recording.mcap import read_mcap
 from fieldkit.recording.mcap_writer import MAGIC as MCAP_MAGIC
+from fieldkit.recording.mdf import MAGIC as MDF_MAGIC
+from fieldkit.recording.mdf import mdf_version, read_mdf
 from fieldkit.recording.model import Recording
 from fieldkit.recording.rosbag1 import read_rosbag1
 from fieldkit.recording.rosbag2 import read_rosbag2
+from fieldkit.recording.tdms import MAGIC as TDMS_MAGIC
+from fieldkit.recording.tdms import read_tdms
 
 ROSBAG1_MAGIC = b"#ROSBAG V2.0"
 SQLITE_MAGIC = b"SQLite format 3\x00"
-FORMATS = ("mcap", "rosbag1", "rosbag2", "csv")
+FORMATS = ("mcap", "rosbag1", "rosbag2", "csv", "mdf4", "mdf3", "tdms", "blf", "asc")
 """Formats :func:`open_recording` reads."""
 
 
@@ -53,6 +59,14 @@ def sniff(path: str | Path) -> str:
         return "rosbag2" if (p.parent / "metadata.yaml").exists() else "mcap"
     if head.startswith(ROSBAG1_MAGIC):
         return "rosbag1"
+    if head.startswith(TDMS_MAGIC):
+        return "tdms"
+    if head.startswith(MDF_MAGIC):
+        return mdf_version(head[:16])
+    if head.startswith(BLF_MAGIC):
+        return "blf"
+    if is_asc(head):
+        return "asc"
     if head.startswith(SQLITE_MAGIC):
         if (p.parent / "metadata.yaml").exists():
             return "rosbag2"
@@ -65,8 +79,8 @@ def sniff(path: str | Path) -> str:
     if text and "," in text and text.isprintable():
         return "csv"
     raise RecordingError(
-        f"{p}: not a recording fieldkit reads (MCAP, ROS 1 bag, ROS 2 bag or CSV): "
-        f"it starts with {head[:8]!r}"
+        f"{p}: not a recording fieldkit reads (MCAP, ROS 1 bag, ROS 2 bag, MDF, TDMS, BLF, "
+        f"ASC or CSV): it starts with {head[:8]!r}"
     )
 
 
@@ -105,6 +119,14 @@ def open_recording(
         rec = read_rosbag1(p, max_decompressed=max_decompressed)
     elif fmt == "rosbag2":
         rec = read_rosbag2(p if p.is_dir() else p.parent, max_decompressed=max_decompressed)
+    elif fmt == "tdms":
+        rec = read_tdms(p, max_decompressed=max_decompressed)
+    elif fmt in ("mdf4", "mdf3"):
+        dbc = cmap.dbc_path if cmap is not None else None
+        rec = read_mdf(p, dbc=dbc, max_decompressed=max_decompressed)
+    elif fmt in ("blf", "asc"):
+        dbc = cmap.dbc_path if cmap is not None else None
+        rec = read_can_log(p, dbc=dbc, max_decompressed=max_decompressed)
     elif cmap is not None and cmap.csv and not p.with_name(p.name + ".json").exists():
         rec = cmap.read_csv(p)
         cmap = None if not (cmap.topics or cmap.analog_topic) else cmap

@@ -8,12 +8,21 @@ from typing import Any
 from fieldkit.core.errors import unknown_name
 from fieldkit.recording.csv import write_csv
 from fieldkit.recording.mcap import write_mcap
+from fieldkit.recording.mdf import write_mdf4
 from fieldkit.recording.model import Recording
 from fieldkit.recording.rosbag1 import write_rosbag1
 from fieldkit.recording.rosbag2 import write_rosbag2
+from fieldkit.recording.tdms import write_tdms
 
-_BY_SUFFIX = {".mcap": "mcap", ".bag": "rosbag1", ".csv": "csv"}
-WRITERS = {"mcap": write_mcap, "rosbag1": write_rosbag1, "rosbag2": write_rosbag2, "csv": write_csv}
+_BY_SUFFIX = {".mcap": "mcap", ".bag": "rosbag1", ".csv": "csv", ".tdms": "tdms", ".mf4": "mdf4"}
+WRITERS = {
+    "mcap": write_mcap,
+    "rosbag1": write_rosbag1,
+    "rosbag2": write_rosbag2,
+    "csv": write_csv,
+    "tdms": write_tdms,
+    "mdf4": write_mdf4,
+}
 """Format name -> writer function."""
 
 
@@ -29,8 +38,8 @@ def write_recording(
     path
         Target file (a directory for ``rosbag2``).
     format
-        ``"mcap"``, ``"rosbag1"``, ``"rosbag2"`` or ``"csv"``; None picks it from the suffix
-        (``.mcap``, ``.bag``, ``.csv``).
+        A key of :data:`WRITERS`; None picks it from the suffix (``.mcap``, ``.bag``,
+        ``.csv``, ``.tdms``, ``.mf4``).
     **options
         Passed to the format's writer (``compression`` and ``chunk_size`` for MCAP,
         ``storage`` for ROS 2 bags).
