@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from fieldkit.campaign.split import write_split
 from fieldkit.campaign.synth import (
     DEFAULT_WORKERS,
     SAMPLE_SEED,
@@ -36,6 +37,8 @@ class SimulateItem:
     plan: CampaignPlan
     spec: RunSpec
     out_dir: str
+    split_loggers: bool = False
+    """Write the run as separate DAQ, IMU and CAN files (:mod:`fieldkit.campaign.split`)."""
 
     def __str__(self) -> str:
         return f"run {self.spec.run_id} of campaign {self.out_dir}"
@@ -44,7 +47,8 @@ class SimulateItem:
 def simulate_task(item: SimulateItem) -> dict[str, Any]:
     """Simulate, record and write one run (:func:`fieldkit.campaign.synth.run_one`); its
     manifest entry."""
-    return run_one(item.plan, item.spec, item.out_dir)
+    write = write_split if item.split_loggers else None
+    return run_one(item.plan, item.spec, item.out_dir, write=write)
 
 
 def prepare_campaign(
@@ -52,12 +56,14 @@ def prepare_campaign(
     out_dir: str | Path,
     seed: int | None = None,
     runs: int | None = None,
+    *,
+    split_loggers: bool = False,
 ) -> tuple[CampaignPlan, list[SimulateItem]]:
     """The plan as simulated, written to ``out_dir/campaign.toml``, and one
     :class:`SimulateItem` per run in trial order
     (:func:`fieldkit.campaign.synth.prepare_campaign`)."""
     p, specs = _prepare_specs(plan, out_dir, seed, runs)
-    return p, [SimulateItem(p, s, str(out_dir)) for s in specs]
+    return p, [SimulateItem(p, s, str(out_dir), split_loggers) for s in specs]
 
 
 def simulate_on(
@@ -68,6 +74,7 @@ def simulate_on(
     runs: int | None = None,
     *,
     progress: bool | None = None,
+    split_loggers: bool = False,
 ) -> CampaignSummary:
     """Simulate a campaign into ``out_dir`` with one task per run on ``executor`` (None:
     this process): the stage of ``fieldkit campaign simulate`` and of
@@ -81,6 +88,9 @@ def simulate_on(
         local pool, :meth:`~fieldkit.core.executor.Executor.for_tasks`).
     plan, out_dir, seed, runs, progress
         As for :func:`fieldkit.campaign.simulate_campaign`.
+    split_loggers
+        Write each run as a DAQ TDMS, an IMU MCAP and a CAN BLF on their own clocks with a
+        run manifest (:func:`fieldkit.campaign.split.write_split`) instead of one file.
 
     Raises
     ------
@@ -93,7 +103,7 @@ def simulate_on(
     out = Path(out_dir)
     resolved = resolve_plan(plan)  # a bad plan fails here, before anything is written
     with staged_campaign(out.absolute()) as stage:
-        p, items = prepare_campaign(resolved, stage, seed, runs)
+        p, items = prepare_campaign(resolved, stage, seed, runs, split_loggers=split_loggers)
         ex = (executor or SerialExecutor()).for_tasks(len(items))
         with run_progress([i.spec.run_id for i in items], "simulate", enabled=progress) as done:
             entries = ex.map(simulate_task, items, on_done=done)

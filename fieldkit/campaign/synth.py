@@ -21,7 +21,7 @@ import os
 import re
 import secrets
 import shutil
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -62,7 +62,8 @@ LOG_LATENCY_NS = 500_000
 SUFFIX = {"mcap": ".mcap", "rosbag2": "", "rosbag1": ".bag", "csv": ".csv"}
 _OUTPUT_RE = re.compile(
     r"^(campaign\.toml|manifest\.json|\.fktmp-.+-manifest\.json|truth"
-    r"|.+-\d{2,}(\.mcap|\.bag|\.csv|\.csv\.json)?)$"
+    r"|.+-\d{2,}(\.mcap|\.bag|\.csv|\.csv\.json|\.(daq|imu|can)\.\w+|\.run\.toml)?"
+    r"|can\.toml|sprayer\.dbc)$"
 )
 """Names of what a campaign writes into its directory (plan, manifest, truth, runs)."""
 
@@ -273,8 +274,19 @@ def _round(value: float, digits: int = 9) -> float:
     return float(f"{value:.{digits}g}")
 
 
-def run_one(plan: CampaignPlan, spec: RunSpec, out_dir: str | Path) -> dict[str, Any]:
+def run_one(
+    plan: CampaignPlan,
+    spec: RunSpec,
+    out_dir: str | Path,
+    *,
+    write: Callable[[Recording, CampaignPlan, RunSpec, Path], tuple[Path, Path, dict[str, Any]]]
+    | None = None,
+) -> dict[str, Any]:
     """Simulate, record and write one run; returns its manifest entry.
+
+    ``write`` replaces the one-file writer (:func:`fieldkit.campaign.split.write_split`):
+    it returns the run's entry file, the MCAP file a planned truncation cuts and entries
+    added to the manifest's.
 
     Raises
     ------
@@ -286,8 +298,12 @@ def run_one(plan: CampaignPlan, spec: RunSpec, out_dir: str | Path) -> dict[str,
     try:
         sim = simulate_run(plan, spec)
         rec, info = build_recording(plan, sim)
-        path = out / f"{spec.stem}{SUFFIX[plan.recording.format]}"
-        _write(rec, path, plan)
+        added: dict[str, Any] = {}
+        if write is None:
+            path = cut_path = out / f"{spec.stem}{SUFFIX[plan.recording.format]}"
+            _write(rec, path, plan)
+        else:
+            path, cut_path, added = write(rec, plan, spec, out)
         faults: list[dict[str, Any]] = []
         for f in spec.faults:
             entry: dict[str, Any] = {"kind": f.kind}
@@ -302,7 +318,7 @@ def run_one(plan: CampaignPlan, spec: RunSpec, out_dir: str | Path) -> dict[str,
                 entry |= {
                     "at_fraction": f.at_fraction,
                     "at_log_time_ns": at,
-                    **truncate_mid_chunk(path, at),
+                    **truncate_mid_chunk(cut_path, at),
                 }
             faults.append(entry)
         truth_dir = out / TRUTH_DIR
@@ -342,6 +358,7 @@ def run_one(plan: CampaignPlan, spec: RunSpec, out_dir: str | Path) -> dict[str,
         "rms_roll_acc_radps2": _round(rms[2]),
         "faults": faults,
         "imu_bias": info["imu_bias"],
+        **added,
     }
 
 

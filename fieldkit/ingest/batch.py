@@ -23,7 +23,7 @@ import os
 import stat
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,13 +34,31 @@ from fieldkit.core.errors import FieldkitError, IngestError
 from fieldkit.core.executor import Executor, SerialExecutor, executor_from_options
 from fieldkit.core.files import file_kind
 from fieldkit.core.run import QualityFlag
+from fieldkit.ingest.assemble import (
+    MANIFEST_SUFFIX,
+    RunManifest,
+    group_by_stem,
+    ingest_manifest,
+    load_manifest,
+    manifest_digest,
+    run_stem,
+)
 from fieldkit.ingest.pipeline import IngestOptions, IngestReport, ingest_path, source_digest
 from fieldkit.recording.channelmap import ChannelMap
 from fieldkit.store.runstore import RunStore, worker_store
 
 logger = logging.getLogger("fieldkit.ingest")
 
-RECORDING_SUFFIXES: tuple[str, ...] = (".mcap", ".bag", ".csv")
+RECORDING_SUFFIXES: tuple[str, ...] = (
+    ".mcap",
+    ".bag",
+    ".csv",
+    ".mf4",
+    ".mdf",
+    ".tdms",
+    ".blf",
+    ".asc",
+)
 """File name endings taken for recordings (a ROS 2 bag is a directory holding a
 ``metadata.yaml``)."""
 
@@ -281,12 +299,15 @@ def skip_report(path: Path, store: RunStore) -> IngestReport | None:
 
 @dataclass(frozen=True)
 class IngestItem:
-    """One recording to ingest into the store at ``store_root``."""
+    """One recording (or the files of one run, ``manifest``) to ingest into the store at
+    ``store_root``."""
 
     path: str
     store_root: str
     channel_map: ChannelMap | None = None
     options: IngestOptions | None = None
+    manifest: RunManifest | None = None
+    """The run of several files; None for one recording (or a manifest file to read)."""
 
     def __str__(self) -> str:
         return f"recording {self.path}"
@@ -301,8 +322,97 @@ def ingest_task(item: IngestItem) -> IngestReport:
     same path.
     """
 
+    if item.manifest is not None or item.path.endswith(MANIFEST_SUFFIX):
+        return ingest_manifest(
+            item.manifest or Path(item.path), worker_store(item.store_root), options=item.options
+        )
     return ingest_path(
         item.path, worker_store(item.store_root), item.channel_map, options=item.options
+    )
+
+
+def scan_manifests(directory: Path | str) -> list[Path]:
+    """Run manifests (``*.run.toml``, regular files) under ``directory``, sorted; hidden
+    files and directories are skipped."""
+    found: list[Path] = []
+    for dirpath, dirnames, filenames in os.walk(directory):
+        dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
+        for f in filenames:
+            if not f.startswith(".") and f.endswith(MANIFEST_SUFFIX):
+                p = Path(dirpath) / f
+                if _not_regular(p) is None:
+                    found.append(p)
+    return sorted(found)
+
+
+def plan_runs(
+    paths: Sequence[Path], manifests: Sequence[Path], channel_map: ChannelMap | None = None
+) -> list[Path | RunManifest]:
+    """What a batch ingests, sorted by path: each manifest (parsed, or its path when it
+    cannot be parsed, which then fails with its error), the runs grouped by stem
+    (:func:`fieldkit.ingest.assemble.group_by_stem`, whose CAN logs take ``channel_map``), and
+    every other recording alone. A file a manifest names is not ingested alone; a manifest
+    that cannot be parsed keeps the files of its stem from being ingested alone too."""
+    units: list[Path | RunManifest] = []
+    claimed: set[Path] = set()
+    for mp in manifests:
+        try:
+            m = load_manifest(mp)
+        except FieldkitError:
+            units.append(mp)
+            claimed.update(p for p in paths if p.parent == mp.parent
+                           and run_stem(p) == run_stem(mp))  # fmt: skip
+            continue
+        units.append(m)
+        claimed.update(f.path.absolute() for f in m.files)
+    rest = [p for p in paths if p.absolute() not in claimed and p not in claimed]
+    grouped, alone = group_by_stem(rest)
+    if channel_map is not None:  # the batch's map decodes the CAN logs of grouped runs
+        grouped = [
+            replace(
+                g,
+                files=tuple(
+                    replace(f, channel_map=channel_map) if f.role == "can" else f for f in g.files
+                ),
+            )
+            for g in grouped
+        ]
+    units.extend(grouped)
+    units.extend(alone)
+    return sorted(units, key=_unit_path)
+
+
+def _first_given(unit: Path | RunManifest, given: Sequence[Path]) -> int:
+    """Where the first of a unit's files (or its manifest) stands in ``given``."""
+    members = (
+        [unit.path, *(f.path for f in unit.files)] if isinstance(unit, RunManifest) else [unit]
+    )
+    at = {p.absolute(): i for i, p in enumerate(given)}
+    return min((at[m.absolute()] for m in members if m.absolute() in at), default=len(given))
+
+
+def _unit_path(unit: Path | RunManifest) -> Path:
+    return unit.path if isinstance(unit, RunManifest) else unit
+
+
+def _skip_unit(unit: Path | RunManifest, store: RunStore) -> IngestReport | None:
+    if not isinstance(unit, RunManifest):
+        return None if unit.name.endswith(MANIFEST_SUFFIX) else skip_report(unit, store)
+    t0 = time.perf_counter()
+    try:
+        sha = manifest_digest(unit)
+    except (OSError, FieldkitError):
+        return None
+    row = store.current(sha)
+    if row is None:
+        return None
+    return IngestReport(
+        str(unit.path.absolute()),
+        "skipped",
+        row.run_id,
+        n_samples=row.n_samples,
+        seconds=time.perf_counter() - t0,
+        flags=tuple(QualityFlag(**q) for q in row.quality),
     )
 
 
@@ -355,9 +465,18 @@ def ingest_on(
         channel_map = ChannelMap.load(channel_map)
     ignored: list[Ignored] = []
     if isinstance(recordings, str | Path):
-        paths, ignored = scan_recordings(recordings)
+        found, ignored = scan_recordings(recordings)
+        units = plan_runs(found, scan_manifests(recordings), channel_map)
     else:
-        paths = [Path(p) for p in recordings]
+        given = [Path(p) for p in recordings]
+        units = plan_runs(
+            [p for p in given if not p.name.endswith(MANIFEST_SUFFIX)],
+            [p for p in given if p.name.endswith(MANIFEST_SUFFIX)],
+            channel_map,
+        )
+        units.sort(key=lambda u: _first_given(u, given))  # reports in the order given
+    paths = [_unit_path(u) for u in units]
+    runs = {_unit_path(u): u for u in units if isinstance(u, RunManifest)}
     # The catalog is read and written here through a store opened in this thread: an SQLite
     # connection belongs to the thread that opened it, and ``store`` may be another's.
     here = RunStore(store.root)
@@ -372,7 +491,7 @@ def ingest_on(
         # Only a store that holds runs can skip a recording (and only then is each hashed).
         may_skip = not opt.force and bool(here.catalog.rows(status="ok"))
         for p in paths:
-            report = skip_report(p, here) if may_skip else None
+            report = _skip_unit(runs.get(p, p), here) if may_skip else None
             if report is None:
                 todo.append(p)
             else:
@@ -390,7 +509,7 @@ def ingest_on(
             return IngestReport(str(path), "failed", error=message)
 
         ex = base.for_tasks(len(todo))
-        items = [IngestItem(str(p.absolute()), root, channel_map, opt) for p in todo]
+        items = [IngestItem(str(p.absolute()), root, channel_map, opt, runs.get(p)) for p in todo]
         ex.map(ingest_task, items, on_result=finished, on_died=died)
     finally:
         if bar is not None:

@@ -18,7 +18,7 @@ import os
 import re
 import stat
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -32,7 +32,7 @@ from fieldkit.core.errors import FieldkitError, IngestError
 from fieldkit.core.files import file_kind
 from fieldkit.core.run import STANDARD_CHANNELS, QualityFlag, Run, RunMeta
 from fieldkit.core.signals import CORNERS
-from fieldkit.ingest import derive
+from fieldkit.ingest import derive, orientation
 from fieldkit.ingest.quality import (
     QualityThresholds,
     analog_flags,
@@ -92,6 +92,9 @@ class Topics:
     command: str = "/control/command"
     state: str = "/control/state"
     oil_temperature: str = "/hydraulics/oil_temperature"
+    mag: str = "/imu/mag"
+    """The IMU's magnetometer (``sensor_msgs/msg/MagneticField``), used where the
+    orientation is estimated."""
 
 
 @dataclass(frozen=True)
@@ -187,7 +190,9 @@ def source_digest(path: Path) -> str:
     return sha256_file(path)
 
 
-def _values(stream: MessageStream | AnalogStream) -> int:
+def stream_values(stream: MessageStream | AnalogStream) -> int:
+    """Raw values a stream holds (samples x channels, or the numeric leaves of its
+    messages): the decoder's unit of throughput."""
     if isinstance(stream, AnalogStream):
         return stream.n_values
     return int(sum(np.asarray(v).size for v in stream.fields.values()))
@@ -331,17 +336,37 @@ def recording_to_run(
     cols: dict[str, NDArray[np.float64]] = {"t": np.arange(n_out) / fs}
 
     # --- IMU: gravity and tilt removed at the IMU's own rate, then resampled ---------
-    q = finite(imu, "orientation", ("pitch", "roll", "body_acc"))
-    norms = np.linalg.norm(q, axis=1)
-    if not np.all(np.isfinite(norms) & (norms > 0.5)):
-        bad = int(np.count_nonzero(~(np.isfinite(norms) & (norms > 0.5))))
-        raise IngestError(
-            f"{src} [{imu.topic}]: {bad} messages carry no orientation (quaternion of norm "
-            f"{_worst_norm(norms)}); gravity and tilt cannot be removed without it "
-            "(an IMU without an AHRS needs its orientation estimated before ingest)"
-        )
+    q_rec = (
+        finite(imu, "orientation", ("pitch", "roll", "body_acc"))
+        if "orientation" in imu.fields
+        else None
+    )
     f_body = finite(imu, "linear_acceleration", ("body_acc",))
     omega = finite(imu, "angular_velocity", ("pitch_rate", "roll_rate", "pitch_acc", "roll_acc"))
+    # recorded quaternions, or the estimate where they are absent, zero, not unit or not
+    # trusted (the channel map's [imu] orientation = "estimate"): fieldkit.ingest.orientation
+    mag_stream = rec.streams.get(tp.mag)
+    mag = None
+    if isinstance(mag_stream, MessageStream) and "magnetic_field" in mag_stream.fields:
+        use_log = time_base == "log"
+        mag = orientation.magnetometer_on_stamps(
+            imu.log_time_ns if use_log else imu.stamp_ns,
+            mag_stream.log_time_ns if use_log else mag_stream.stamp_ns,
+            mag_stream["magnetic_field"],
+        )
+    imu_q = orientation.ingest_orientation(
+        q_rec,
+        prepared[imu.topic].t_ns,
+        prepared[imu.topic].keep,
+        f_body,
+        omega,
+        mag,
+        request=str(md.get(orientation.REQUEST_KEY, "recorded")),
+        source=src,
+        topic=imu.topic,
+    )
+    q = imu_q.q_xyzw
+    flags += imu_q.flags
     pitch, roll = derive.pitch_roll(q)
     # ZYX Euler rates from body rates: pitch' = wy cos r - wz sin r,
     # roll' = wx + (wy sin r + wz cos r) tan p
@@ -432,6 +457,7 @@ def recording_to_run(
             "source_format": rec.format,
             "time_base": time_base,
             "analysis_rate_hz": fs,
+            "orientation": imu_q.metadata,
             "recording_start_time_ns": md.get("start_time_ns"),
             "timing": {
                 p.timing.topic: {
@@ -589,15 +615,48 @@ def ingest_path(
         every call: its failure row is replaced, not trusted.
     """
     opt = options or IngestOptions()
-    t0 = time.perf_counter()
     src = Path(path).absolute()
-    sha = ""
-    try:
+
+    def digest() -> str:
         if not src.exists():
             raise IngestError(f"{src}: no such file or directory")
         _require_regular(src)
-        sha = source_digest(src)
-        if not opt.force:
+        return source_digest(src)
+
+    def convert(sha: str) -> tuple[Run, int]:
+        cmap = ChannelMap.load(channel_map) if isinstance(channel_map, str | Path) else channel_map
+        run_opt = opt
+        if cmap is not None and opt.time_base is None:
+            run_opt = replace(opt, time_base=cmap.time_base)  # the user's choice, on record
+        rec = open_recording(src, channel_map=cmap, max_decompressed=opt.max_decompressed)
+        n_values = sum(stream_values(s) for s in rec.streams.values())
+        return recording_to_run(rec, run_opt, source_sha256=sha), n_values
+
+    return guarded_ingest(src, store, opt, digest=digest, convert=convert)
+
+
+def guarded_ingest(
+    src: Path,
+    store: RunStore,
+    options: IngestOptions,
+    *,
+    digest: Callable[[], str],
+    convert: Callable[[str], tuple[Run, int]],
+) -> IngestReport:
+    """Ingest one run of source ``src`` (a file, or a run manifest) into ``store``; never
+    raises for bad input.
+
+    ``digest()`` hashes the source; the store's row for that hash from this fieldkit
+    version makes the report ``skipped`` (unless ``options.force``). Otherwise
+    ``convert(digest)`` gives the run and the raw values it decoded, and the run is stored.
+    Any error becomes a ``failed`` report and a catalog failure row naming ``src``: one bad
+    recording never stops a batch.
+    """
+    t0 = time.perf_counter()
+    sha = ""
+    try:
+        sha = digest()
+        if not options.force:
             row = store.current(sha)
             if row is not None:
                 return IngestReport(
@@ -608,12 +667,7 @@ def ingest_path(
                     seconds=time.perf_counter() - t0,
                     flags=tuple(QualityFlag(**q) for q in row.quality),
                 )
-        cmap = ChannelMap.load(channel_map) if isinstance(channel_map, str | Path) else channel_map
-        if cmap is not None and opt.time_base is None:
-            opt = replace(opt, time_base=cmap.time_base)  # the user's choice, on record
-        rec = open_recording(src, channel_map=cmap, max_decompressed=opt.max_decompressed)
-        n_values = sum(_values(s) for s in rec.streams.values())
-        run = recording_to_run(rec, opt, source_sha256=sha)
+        run, n_values = convert(sha)
         store.put(run)
         return IngestReport(
             str(src),

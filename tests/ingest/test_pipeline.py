@@ -37,7 +37,14 @@ def _step(ch: str) -> float:
     return CAL[ch].step  # one DAQ quantisation step in SI units
 
 
-FORMATS = {"mcap": "run.mcap", "rosbag1": "run.bag", "rosbag2": "run_bag2", "csv": "run.csv"}
+FORMATS = {
+    "mcap": "run.mcap",
+    "rosbag1": "run.bag",
+    "rosbag2": "run_bag2",
+    "csv": "run.csv",
+    "tdms": "run.tdms",
+    "mdf4": "run.mf4",
+}
 
 
 @pytest.mark.parametrize("fmt", list(FORMATS))

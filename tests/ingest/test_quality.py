@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fieldkit.core.errors import IngestError
 from fieldkit.ingest.pipeline import recording_to_run
 from fieldkit.ingest.quality import (
     QualityThresholds,
@@ -57,13 +56,14 @@ def test_truncation_says_where_the_file_stops() -> None:
     assert "t=2.500 s" in flag.message
 
 
-def test_imu_without_orientation_fails_naming_topic() -> None:
+def test_imu_without_orientation_gets_it_estimated() -> None:
     rec = make_recording(2.0)
     imu = rec.messages("/imu")
     fields = dict(imu.fields, orientation=np.zeros((len(imu), 4)))
     rec.streams["/imu"] = MessageStream("/imu", imu.msgtype, imu.log_time_ns, imu.stamp_ns, fields)
-    with pytest.raises(IngestError, match=r"\[/imu\]: 400 messages carry no orientation"):
-        recording_to_run(rec)
+    run = recording_to_run(rec)  # tests/ingest/test_orientation.py checks it against truth
+    assert run.meta.extra["orientation"]["source"] == "estimated"
+    assert run.meta.extra["orientation"]["reason"] == "all 400 quaternions are zero or not unit"
 
 
 def test_optional_stream_with_one_message_is_dropped_not_fatal() -> None:
