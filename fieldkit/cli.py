@@ -317,6 +317,12 @@ def _add_ingest(sub: _Commands) -> None:
         help="header stamps (default) or log time",
     )
     p.add_argument("--force", action="store_true", help="re-ingest unchanged files too")
+    _add_max_decompressed(p)
+    _add_executor_options(p)
+    p.set_defaults(handler=_cmd_ingest, outputs=(("store", "dir", "--store"),))
+
+
+def _add_max_decompressed(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--max-decompressed",
         type=_positive(int),
@@ -325,8 +331,6 @@ def _add_ingest(sub: _Commands) -> None:
         help="refuse a recording whose chunks decompress to more than BYTES in all "
         "(default: 64x the file's size, at least 256 MiB; guards against decompression bombs)",
     )
-    _add_executor_options(p)
-    p.set_defaults(handler=_cmd_ingest, outputs=(("store", "dir", "--store"),))
 
 
 def _cmd_campaign_simulate(args: argparse.Namespace) -> int:
@@ -334,7 +338,9 @@ def _cmd_campaign_simulate(args: argparse.Namespace) -> int:
     from fieldkit.campaign.synth import DEFAULT_WORKERS
 
     with _executor(args, DEFAULT_WORKERS) as ex:
-        summary = simulate_on(ex, args.plan, Path(args.out), args.seed, args.runs)
+        summary = simulate_on(
+            ex, args.plan, Path(args.out), args.seed, args.runs, split_loggers=args.split_loggers
+        )
     print(summary)
     return 0
 
@@ -377,6 +383,12 @@ def _add_campaign(sub: _Commands) -> None:
         "--runs", type=_positive(int), default=None, help="runs per controller (default: plan's)"
     )
     sim.add_argument("--plan", default=None, metavar="campaign.toml", help="default: paper-field")
+    sim.add_argument(
+        "--split-loggers",
+        action="store_true",
+        help="write each run as a DAQ TDMS, an IMU MCAP and a CAN BLF on their own clocks, "
+        "with a run manifest (true offsets and drifts in manifest.json)",
+    )
     _add_executor_options(sim, "2 at most")
     sim.set_defaults(handler=_cmd_campaign_simulate, outputs=(("out", "dir", "--out"),))
     cal = csub.add_parser(
@@ -396,6 +408,126 @@ def _add_campaign(sub: _Commands) -> None:
     )
     smp.add_argument("out", metavar="DIR", help="e.g. recordings/sample")
     smp.set_defaults(handler=_cmd_campaign_sample, outputs=(("out", "dir", "DIR"),))
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from fieldkit.ingest.info import channel_map_template, inspect_file
+
+    if args.channel_map_template and len(args.files) != 1:
+        raise ParameterError(
+            f"info: --channel-map-template takes one FILE, got {len(args.files)}; run it once "
+            "per file"
+        )
+    status = EXIT_OK
+    for i, name in enumerate(args.files):
+        try:
+            found = inspect_file(
+                Path(name), args.channel_map, max_decompressed=args.max_decompressed
+            )
+        except FieldkitError as err:
+            if len(args.files) == 1:
+                raise
+            print(f"fieldkit info: error: {err}", file=sys.stderr)
+            status = EXIT_FAILED
+            continue
+        if args.channel_map_template:
+            sys.stdout.write(channel_map_template(found))
+        else:
+            print(("\n" if i else "") + found.text())
+    return status
+
+
+def _add_info(sub: _Commands) -> None:
+    p = sub.add_parser(
+        "info",
+        help="what a recording holds: streams, channels, units, rates, gaps, clocks, metadata",
+        description="Describe each FILE (MCAP, ROS 1/2 bag, CSV and every other format "
+        "`fieldkit ingest` reads): streams and channels with types, units, sample counts, "
+        "rates and durations; gaps (count, longest, total); log time minus header stamp "
+        "(median, spread) per stream; the file's metadata. --channel-map-template prints a "
+        "starter channel map (TOML) for a foreign file instead. An unreadable file is one "
+        "line on stderr and exit status 1.",
+    )
+    p.add_argument("files", nargs="+", metavar="FILE", help="recordings to describe")
+    p.add_argument(
+        "--channel-map-template",
+        action="store_true",
+        help="print a channel map TOML to complete for FILE (one file) instead",
+    )
+    p.add_argument(
+        "--channel-map",
+        default=None,
+        metavar="MAP.toml",
+        help="describe the file as ingest sees it through this channel map (default: none)",
+    )
+    _add_max_decompressed(p)
+    p.set_defaults(handler=_cmd_info)
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from fieldkit.export import export_run, export_store, run_file_name, select_runs
+    from fieldkit.store import RunStore
+
+    root = Path(args.store)
+    if not (root / "catalog.sqlite").is_file():
+        raise ParameterError(f"export: {root} is not a run store (no catalog.sqlite)")
+    store = RunStore(root)
+    out = Path(args.out)
+    if args.run is not None:
+        select_runs(store, run_id=args.run)
+        check_output(out, "file", "--out")
+        path = export_run(store.get(args.run), args.format, out)
+        print(f"wrote {path}")
+        return EXIT_OK
+    ids = select_runs(store, controller=args.controller)
+    check_output(out, "dir", "--out")
+    written = export_store(store, args.format, out, run_ids=ids)
+    first = run_file_name(ids[0], args.format)
+    print(f"wrote {len(written)} {args.format} files to {out} ({first} ...)")
+    return EXIT_OK
+
+
+EXPORT_FORMATS = ("csv", "parquet", "mf4", "tdms", "mcap")
+"""The ``--format`` choices of ``fieldkit export`` (the keys of
+:data:`fieldkit.export.FORMATS`, listed here so ``--help`` imports nothing heavy)."""
+
+
+def _add_export(sub: _Commands) -> None:
+    p = sub.add_parser(
+        "export",
+        help="export a run, a controller's runs or a whole store to CSV, Parquet, MDF4, "
+        "TDMS or an SI MCAP",
+        description="Write stored runs in SI units for other tools: csv (Excel; headers "
+        "'name [unit]', time from the run start [s]), parquet (units in the schema), mf4 "
+        "(MDF4 for asammdf's GUI, units per channel), tdms (NI, unit_string properties), "
+        "mcap (one topic per channel for PlotJuggler and Foxglove; layouts in "
+        "recordings/layouts). --run RUN_ID writes one file at --out; --controller NAME "
+        "writes that controller's runs, and neither the whole store, into the folder --out, "
+        "one file per run named from its run id. An unknown run or controller is exit "
+        "status 2 (the message lists what the store holds), a write error 1.",
+    )
+    p.add_argument("store", metavar="STORE", help="run store directory")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument(
+        "--run",
+        default=None,
+        metavar="RUN_ID",
+        help="export this run only, to the file --out (default: every run, or --controller's)",
+    )
+    which.add_argument(
+        "--controller",
+        default=None,
+        metavar="NAME",
+        help="export this controller's runs into the folder --out (default: every run)",
+    )
+    p.add_argument("--format", required=True, choices=EXPORT_FORMATS, help="file format")
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="PATH",
+        help="the file to write (with --run) or the folder to write into",
+    )
+    p.set_defaults(handler=_cmd_export)
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -810,6 +942,8 @@ _ADDERS: list[Callable[[_Commands], None]] = [
     _add_report,
     _add_demo,
     _add_study,
+    _add_info,
+    _add_export,
 ]
 
 
