@@ -324,26 +324,39 @@ def _blf_reader_class() -> Any:
                     raise blf.BLFParseError(f"an object declares {obj_size} bytes")
                 body = self.file.read(obj_size - base.size)
                 if len(body) < obj_size - base.size:
+                    if obj_type == blf.LOG_CONTAINER and len(body) > blf.LOG_CONTAINER_STRUCT.size:
+                        # the frames of a cut container's readable part: zlib inflates a
+                        # cut stream as far as it goes
+                        yield from self._container(body, cut=True)
                     raise _LogCut("cut inside an object")
                 self.file.read(obj_size % 4)
                 if obj_type == blf.LOG_CONTAINER:
-                    if len(body) < blf.LOG_CONTAINER_STRUCT.size:
-                        raise blf.BLFParseError("a container shorter than its header")
-                    method, size = blf.LOG_CONTAINER_STRUCT.unpack_from(body)
-                    packed = body[blf.LOG_CONTAINER_STRUCT.size :]
-                    where = f"the container at byte {self.good_offset}"
-                    if method == blf.NO_COMPRESSION:
-                        plain = packed
-                    elif method == blf.ZLIB_DEFLATE:
-                        self.budget.claim(int(size), where)
-                        plain = zlib.decompressobj().decompress(packed, int(size) + 1)
-                        if len(plain) > size:
-                            raise blf.BLFParseError(f"{where} inflates beyond its {size} bytes")
-                    else:
-                        raise blf.BLFParseError(f"{where} has unknown compression {method}")
-                    yield from self._progressing(self._parse_container(plain), where)
+                    yield from self._container(body, cut=False)
                 self.good_offset = int(self.file.tell())
             self.stop()
+
+        def _container(self, body: bytes, *, cut: bool) -> Generator[can.Message, None, None]:
+            """The frames of one container object's body (``cut``: its readable part)."""
+            if len(body) < blf.LOG_CONTAINER_STRUCT.size:
+                raise blf.BLFParseError("a container shorter than its header")
+            method, size = blf.LOG_CONTAINER_STRUCT.unpack_from(body)
+            packed = body[blf.LOG_CONTAINER_STRUCT.size :]
+            where = f"the container at byte {self.good_offset}"
+            if method == blf.NO_COMPRESSION:
+                plain = packed
+            elif method == blf.ZLIB_DEFLATE:
+                self.budget.claim(int(size), where)
+                try:
+                    plain = zlib.decompressobj().decompress(packed, int(size) + 1)
+                except zlib.error:
+                    if not cut:
+                        raise
+                    return  # the cut fell where the stream is not yet decodable
+                if len(plain) > size:
+                    raise blf.BLFParseError(f"{where} inflates beyond its {size} bytes")
+            else:
+                raise blf.BLFParseError(f"{where} has unknown compression {method}")
+            yield from self._progressing(self._parse_container(plain), where)
 
         def _progressing(
             self, messages: Iterator[can.Message], where: str

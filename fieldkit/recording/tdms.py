@@ -58,6 +58,9 @@ PREFIX = "fieldkit."
 """Prefix of the properties fieldkit writes."""
 RUN_PREFIX = f"{RUN_PROPERTY}."
 """Root property prefix of the run metadata keys."""
+SEGMENT_ROWS = 10_000
+"""Rows of a stream per TDMS segment written (10 s of the 1 kHz DAQ), as a DAQ writes one
+segment per acquired chunk: a file cut short keeps every segment before the cut."""
 TIME_NS = "time_ns"
 """Channel of the header stamps a fieldkit TDMS writes [ns since the Unix epoch]."""
 LOG_TIME_NS = "log_time_ns"
@@ -174,7 +177,19 @@ def write_tdms(rec: Recording, path: str | Path) -> None:
                 ChannelObject(name, TIME_NS, stamps, time_props),
                 ChannelObject(name, LOG_TIME_NS, logs, time_props),
             ]
-            w.write_segment(head + objects)
+            channels = head[1:] + objects
+            for lo in range(0, max(len(stamps), 1), SEGMENT_ROWS):
+                rows = slice(lo, lo + SEGMENT_ROWS)
+                first = lo == 0  # properties once, in the stream's first segment
+                w.write_segment(
+                    ([head[0]] if first else [])
+                    + [
+                        ChannelObject(
+                            c.group, c.channel, c.data[rows], c.properties if first else {}
+                        )
+                        for c in channels
+                    ]
+                )
 
 
 # --- reading -------------------------------------------------------------------------------

@@ -28,12 +28,15 @@ from fieldkit.recording.model import Recording
 from fieldkit.recording.tdms import read_tdms, write_tdms
 from fieldkit.store import RunStore
 
+RUN_S = 24.0
+"""Duration of the test's split run [s]."""
+
 
 @pytest.fixture(scope="module")
 def split_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
-    """One 24 s run of the default plan written as separate loggers' files."""
+    """One run of :data:`RUN_S` of the default plan written as separate loggers' files."""
     plan = default_plan().with_runs(1)
-    plan = dataclasses.replace(plan, runs=dataclasses.replace(plan.runs, duration_s=24.0))
+    plan = dataclasses.replace(plan, runs=dataclasses.replace(plan.runs, duration_s=RUN_S))
     out = tmp_path_factory.mktemp("split")
     entry = run_one(plan, plan_runs(plan)[0], out, write=write_split)
     return out, entry
@@ -211,3 +214,68 @@ def test_a_bad_manifest_never_stops_the_batch(split_run: tuple[Path, dict], tmp_
         ("zz-broken.run.toml", "failed"),
     ]
     assert "zz-broken.run.toml [run] has unknown key 'speed'" in batch.reports[1].error
+
+
+# --- hostile runs, in a child under a memory cap ------------------------------------------
+PEAK_BOUND_BYTES = 2 * 1024**3
+"""Peak resident memory a hostile split run may cost the ingesting child [bytes]."""
+
+
+def _copy_run(out: Path, d: Path) -> None:
+    d.mkdir()
+    for f in out.iterdir():
+        if f.is_file():
+            shutil.copy(f, d / f.name)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_hostile_manifests_fail_alone_in_bounded_time_and_memory(
+    split_run: tuple[Path, dict], tmp_path: Path
+) -> None:
+    """A manifest naming a FIFO or /dev/zero, one past the size limit, one nested a
+    hundred thousand tables deep, and a run whose DAQ and CAN files are cut short: each is
+    one line naming its manifest or file, and the good run is still stored."""
+    from fieldkit.ingest.assemble import MANIFEST_MAX_BYTES
+    from tests.hostile import fieldkit_capped
+
+    out, entry = split_run
+    d = tmp_path / "trial"
+    _copy_run(out, d)
+    good = Path(entry["file"]).name
+    text = (d / good).read_text(encoding="utf-8")
+    daq = next(p.name for p in d.iterdir() if p.name.endswith(".daq.tdms"))
+    os.mkfifo(d / "pipe.daq.tdms")
+    (d / "a-fifo.run.toml").write_text(text.replace(daq, "pipe.daq.tdms"), encoding="utf-8")
+    (d / "zero.daq.tdms").symlink_to("/dev/zero")
+    (d / "b-zero.run.toml").write_text(text.replace(daq, "zero.daq.tdms"), encoding="utf-8")
+    (d / "c-huge.run.toml").write_bytes(b"#" * (MANIFEST_MAX_BYTES + 1))
+    (d / "d-deep.run.toml").write_text("a = " + "[" * 100_000 + "]" * 100_000, encoding="utf-8")
+    result = fieldkit_capped(
+        "ingest", d, "--store", tmp_path / "store", "--workers", "1", timeout_s=150.0
+    )
+    result.assert_clean_failure()
+    assert result.peak_rss_bytes < PEAK_BOUND_BYTES, result.peak_rss_bytes
+    assert result.returncode == 1, result.stdout + result.stderr
+    out_text = result.stdout + result.stderr
+    for name in ("a-fifo.run.toml", "b-zero.run.toml", "c-huge.run.toml", "d-deep.run.toml"):
+        lines = [ln for ln in out_text.splitlines() if name in ln and "failed" in ln]
+        assert lines, (name, out_text)
+    assert "not a regular file" in out_text
+    stored = RunStore(tmp_path / "store").runs()
+    assert [Path(m.source_file).name for m in stored] == [good], out_text
+
+    # the DAQ's and the CAN logger's files cut in half: the readable part is the run
+    cut = tmp_path / "cut"
+    _copy_run(out, cut)
+    for f in cut.iterdir():
+        if f.name.endswith((".daq.tdms", ".can.blf")):
+            f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    result = fieldkit_capped(
+        "ingest", cut, "--store", tmp_path / "cut-store", "--workers", "1", timeout_s=150.0
+    )
+    result.assert_clean_failure()
+    assert result.peak_rss_bytes < PEAK_BOUND_BYTES, result.peak_rss_bytes
+    (meta,) = RunStore(tmp_path / "cut-store").runs()
+    run = RunStore(tmp_path / "cut-store").get(meta.run_id)
+    assert {q.code for q in run.quality} >= {"truncated"}, run.quality
+    assert 0.3 * RUN_S < run.data["t"].iloc[-1] < 0.7 * RUN_S

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from pathlib import Path
+
 import numpy as np
 
+from fieldkit.core.errors import RecordingError
 from fieldkit.recording import AnalogStream, MessageStream, Recording
 
 
@@ -34,3 +38,23 @@ def assert_same_streams(a: Recording, b: Recording, *, log_times: bool = True) -
                 np.testing.assert_array_equal(
                     np.asarray(value), y.fields[name], err_msg=f"{topic} {name}"
                 )
+
+
+def assert_damage_reads_or_fails_in_one_line(
+    whole: Path, read: Callable[[Path], object], *, cases: int = 60, seed: int = 7
+) -> None:
+    """Random byte damage (seeded) to ``whole``: ``read`` gives a recording or a one-line
+    RecordingError, nothing else."""
+    data = np.frombuffer(whole.read_bytes(), dtype=np.uint8)
+    rng = np.random.default_rng(seed)
+    bad = whole.with_name("bad" + whole.suffix)
+    for _ in range(cases):
+        d = data.copy()
+        at = rng.integers(0, len(d), rng.integers(1, 8))
+        d[at] = rng.integers(0, 256, len(at))
+        bad.write_bytes(d.tobytes())
+        try:
+            read(bad)
+        except RecordingError as err:
+            message = str(err)
+            assert "\n" not in message, message

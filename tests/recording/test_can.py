@@ -299,6 +299,25 @@ def test_cut_logs_give_their_readable_part(tmp_path: Path, suffix: str) -> None:
         assert name in line
 
 
+def test_a_cut_blf_container_keeps_the_frames_before_the_cut(tmp_path: Path) -> None:
+    """A log of one container cut at 20, 50 and 90 %: zlib inflates the cut stream as far
+    as it goes, so about that share of the frames comes back, equal to the log's first."""
+    streams = _streams(10, n=1000)
+    whole = tmp_path / "whole.blf"
+    write_can_log(whole, streams, SPRAYER_DBC)
+    blob = whole.read_bytes()
+    n_whole = len(read_can_log(whole, dbc=SPRAYER_DBC).messages("/can/GroundSpeed"))
+    want = streams["/can/GroundSpeed"]["speed"]
+    for share in (0.2, 0.5, 0.9):
+        path = tmp_path / f"cut{share}.blf"
+        path.write_bytes(blob[: int(len(blob) * share)])
+        rec = read_can_log(path, dbc=SPRAYER_DBC)
+        assert rec.truncated_at is not None
+        got = rec.messages("/can/GroundSpeed")["speed"]
+        assert share - 0.15 < len(got) / n_whole <= share, (share, len(got), n_whole)
+        np.testing.assert_allclose(got, want[: len(got)], atol=SPEED_LSB_KMH / 2 + 1e-9)
+
+
 def _blf_with_container(payload: bytes, *, declared: int | None = None) -> bytes:
     """A BLF file holding one zlib container of ``payload`` (declared size as given)."""
     from can.io import blf

@@ -20,7 +20,10 @@ from fieldkit.recording.mdf import read_mdf, write_mdf4
 from fieldkit.recording.model import AnalogStream
 from tests.hostile import python_capped
 from tests.recording.example import START_NS, example_recording
-from tests.recording.recording_helpers import assert_same_streams
+from tests.recording.recording_helpers import (
+    assert_damage_reads_or_fails_in_one_line,
+    assert_same_streams,
+)
 
 DBC = Path(__file__).resolve().parents[2] / "fieldkit" / "data" / "sprayer.dbc"
 G = 9.80665  # standard gravity [m/s^2]
@@ -260,16 +263,4 @@ def test_damaged_bytes_give_a_recording_or_one_line(tmp_path: Path) -> None:
     """Random byte damage (seeded): a Recording or a one-line RecordingError, nothing else."""
     whole = tmp_path / "run.mf4"
     write_mdf4(example_recording(0.3, seed=1), whole)
-    data = np.frombuffer(whole.read_bytes(), dtype=np.uint8)
-    rng = np.random.default_rng(7)
-    bad = tmp_path / "bad.mf4"
-    for _ in range(60):
-        d = data.copy()
-        at = rng.integers(0, len(d), rng.integers(1, 8))
-        d[at] = rng.integers(0, 256, len(at))
-        bad.write_bytes(d.tobytes())
-        try:
-            read_mdf(bad)
-        except RecordingError as err:
-            message = str(err)
-            assert "\n" not in message, message
+    assert_damage_reads_or_fails_in_one_line(whole, read_mdf)

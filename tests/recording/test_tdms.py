@@ -19,7 +19,10 @@ from fieldkit.store import RunStore
 from tests.hostile import python_capped
 from tests.ingest.ingest_helpers import CORNER, HEAVE, PITCH, PRESS, ROLL, make_recording
 from tests.recording.example import START_NS, example_recording
-from tests.recording.recording_helpers import assert_same_streams
+from tests.recording.recording_helpers import (
+    assert_damage_reads_or_fails_in_one_line,
+    assert_same_streams,
+)
 
 G = 9.80665  # standard gravity [m/s^2], the definition of the unit g
 
@@ -358,16 +361,4 @@ def test_damaged_bytes_give_a_recording_or_one_line(tmp_path: Path) -> None:
     """Random byte damage (seeded): a Recording or a one-line RecordingError, nothing else."""
     whole = tmp_path / "run.tdms"
     write_tdms(example_recording(0.3, seed=1), whole)
-    data = np.frombuffer(whole.read_bytes(), dtype=np.uint8)
-    rng = np.random.default_rng(7)
-    bad = tmp_path / "bad.tdms"
-    for _ in range(60):
-        d = data.copy()
-        at = rng.integers(0, len(d), rng.integers(1, 8))
-        d[at] = rng.integers(0, 256, len(at))
-        bad.write_bytes(d.tobytes())
-        try:
-            read_tdms(bad)
-        except RecordingError as err:
-            message = str(err)
-            assert "\n" not in message, message
+    assert_damage_reads_or_fails_in_one_line(whole, read_tdms)
