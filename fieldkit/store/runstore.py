@@ -298,6 +298,8 @@ class RunStore:
             old_paths: set[str] = set()
             for _ in range(_PUT_ATTEMPTS):
                 existing = self.catalog.row(meta.run_id)
+                if existing is not None and _keeps(existing, meta):
+                    return existing  # the temporary goes in ``finally``
                 if existing is not None:
                     self._refuse_conflict(existing, meta)
                     old_paths.add(existing.data_path)
@@ -497,3 +499,17 @@ def worker_store(root: str | Path) -> RunStore:
 def runs_from_store(store: RunStore, campaign: str | None = None) -> list[Run]:
     """Every stored run of ``campaign`` (usable or not: selection reports the unusable)."""
     return [store.get(m.run_id) for m in store.runs(campaign=campaign)]
+
+
+def _keeps(existing: CatalogRow, meta: RunMeta) -> bool:
+    """Whether the stored row stands for a run of the same bytes from a copy whose path
+    sorts first: two copies of one recording in a batch then store the same run whichever
+    worker finishes last (the first path, as a serial batch does by skipping the second)."""
+    return (
+        existing.status == "ok"
+        and existing.fieldkit_version == __version__
+        and bool(meta.source_sha256)
+        and existing.source_sha256 == meta.source_sha256
+        and existing.source_file < meta.source_file
+        and Path(existing.source_file).exists()
+    )

@@ -283,3 +283,26 @@ def test_rename_happens_under_the_catalog_lock(
     store = RunStore(root)
     assert store.verify().complete, str(store.verify())
     assert store.get("demo/passive/00").meta.source_sha256 == "b" * 64  # B came last
+
+
+def test_two_copies_of_one_recording_store_the_first_path_in_any_order(
+    sample_recordings: list[Path], tmp_path: Path
+) -> None:
+    """The same bytes under two names, put in either order (as two workers may finish):
+    the store keeps the copy whose path sorts first, as a serial batch does."""
+    from dataclasses import replace as dc_replace
+
+    from fieldkit.ingest.pipeline import IngestOptions, ingest_path
+
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    for p in (a, b):
+        p.write_bytes(sample_recordings[2].read_bytes())
+    force = dc_replace(IngestOptions(), force=True)
+    kept = []
+    for order in ((a, b), (b, a)):
+        store = RunStore(tmp_path / f"store-{order[0].stem}")
+        for p in order:
+            assert ingest_path(p, store, options=force).status == "ok"
+        (row,) = store.runs()
+        kept.append(Path(row.source_file).name)
+    assert kept == ["a.mcap", "a.mcap"]
