@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+from html import unescape
 from pathlib import Path
 
 import pandas as pd
@@ -9,6 +11,7 @@ import pytest
 
 from fieldkit.demo import DemoPaths, run_demo
 from fieldkit.sim.scenario import run_simulation
+from tests.report.verdict_check import verdict_mismatches
 
 
 @pytest.mark.slow
@@ -26,6 +29,14 @@ def test_demo_builds_ingests_analyses_and_reports(tmp_path: Path) -> None:
     html = report.html.read_text()
     for needle in ("Table 6", "Table 4", "Table 3", "Fig. 8", "Provenance"):
         assert needle in html
+
+    # page one: one verdict line per active controller, each matching tables/statistics.csv
+    assert {"verdicts", "statistics", "plan", "exposure"} <= names
+    lead = html.split('<div class="lead">', 1)[1].split("</div>", 1)[0]
+    lines = [unescape(x) for x in re.findall(r"<p>(.*?)</p>", lead, flags=re.S)]
+    assert len(lines) == 2
+    stats = pd.read_csv(report.out_dir / "tables" / "statistics.csv")
+    assert verdict_mismatches(lines, stats) == []
 
     # Table 4's passive row is a plain simulation of the paper preset (one seed here):
     # recompute it independently and compare with the CSV the report wrote.

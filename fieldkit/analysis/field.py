@@ -21,7 +21,13 @@ import pandas as pd
 from fieldkit.analysis.comfort import comfort
 from fieldkit.analysis.metrics import improvement_rate, rms
 from fieldkit.analysis.selection import SelectionResult
-from fieldkit.analysis.statistics import ControllerComparison, compare_controllers, summarize
+from fieldkit.analysis.statistics import (
+    MIN_RUNS_RELIABLE_CI,
+    ControllerComparison,
+    compare_controllers,
+    format_p,
+    summarize,
+)
 from fieldkit.analysis.tables import BODY_METRICS, ComparisonTable, MetricSpec
 from fieldkit.core.errors import AnalysisError, ParameterError
 from fieldkit.core.run import Run
@@ -35,6 +41,57 @@ CONTROLLER_LABELS: Mapping[str, str] = {
 
 COMFORT_WEIGHTINGS: Mapping[str, str] = {"body_acc": "Wk", "pitch_acc": "We", "roll_acc": "We"}
 """ISO 2631-1 weighting of each channel: Wk vertical, We rotational."""
+
+AXIS_NAMES: Mapping[str, str] = {
+    "body_acc": "sprung-mass",
+    "pitch_acc": "pitch",
+    "roll_acc": "roll",
+}
+"""Short axis names of the verdict lines (with the statistic: "sprung-mass RMS")."""
+
+
+def axis_label(metric: MetricSpec) -> str:
+    """Short name of a metric in a verdict line: ``"sprung-mass RMS"``, ``"pitch RMS"``."""
+    return f"{AXIS_NAMES.get(metric.key, metric.label.lower())} {metric.statistic}"
+
+
+def _range_text(low: float, high: float) -> str:
+    """``"62.0–63.7"``; ``"-1.0 to 7.5"`` when a bound is negative (no dash beside a minus)."""
+    return f"{low:.1f}–{high:.1f}" if low >= 0 else f"{low:.1f} to {high:.1f}"
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """One controller's answer on one axis over all valid runs, with its statistics.
+
+    Rates in points of % (positive = the controller lowers the metric); ``p`` of the
+    deciding test (``test``), ``p_min`` its smallest attainable value with these n.
+    """
+
+    controller: str
+    metric: str
+    """Metric key, e.g. ``"body_acc"``."""
+    label: str
+    """Axis as said in the text, e.g. ``"sprung-mass RMS"``."""
+    improvement_pct: float
+    ci_low_pct: float
+    ci_high_pct: float
+    ci_method: str
+    """E.g. ``"bootstrap BCa"``; ``", indicative"`` appended for too few runs."""
+    n_baseline: int
+    n_controller: int
+    test: str
+    p: float
+    p_min: float
+    decision: str
+    """``"significant"``, ``"not significant"`` or ``"n too small"``."""
+    best_matched_pct: float
+    """Improvement of the best-matched run (Table 6, the paper's method) [%]."""
+    text: str
+    """The verdict line."""
+    confidence: float = 0.95
+    ci_reliable: bool = True
+    """False below :data:`~fieldkit.analysis.statistics.MIN_RUNS_RELIABLE_CI` runs per group."""
 
 
 @dataclass(frozen=True)
@@ -184,7 +241,9 @@ class FieldResults:
 
     def statistics(self) -> pd.DataFrame:
         """One row per comparison and metric: means, CIs, improvement [%] with CI, p-values
-        (Welch, permutation), Hedges' g, significant at alpha."""
+        (Welch, permutation), Hedges' g with its CI, and the deciding test: ``test``, its
+        ``p``, ``p_min`` (smallest attainable), ``ci_method`` and ``decision``
+        (``significant`` = ``decision == "significant"``)."""
         frames = [c.to_pandas() for c in self.comparisons]
         if not frames:
             return pd.DataFrame()
@@ -234,39 +293,101 @@ class FieldResults:
             f"controllers: {list(self.controllers)}"
         )
 
-    def headline(self) -> list[str]:
-        """The answer first: per active controller, the mean improvement of each metric over
-        all valid runs with its CI and significance, and the best-matched run's figure."""
-        out = []
+    def verdicts(self) -> list[Verdict]:
+        """Per active controller and metric (against the baseline), the answer over all
+        valid runs: improvement with its CI and method, n, the deciding test's p, its
+        resolution and the decision, and the best-matched run's improvement beside it."""
         best = self.table6()
+        base = self.settings.baseline
+        out: list[Verdict] = []
         for c in self.controllers:
-            if c == self.settings.baseline:
+            if c == base:
                 continue
-            parts = []
             for m in self.settings.metrics:
                 try:
                     cmp = self.comparison(c, m.key)
                 except AnalysisError:
                     continue
-                ci = cmp.improvement
-                sig = "significant" if cmp.significant else "not significant"
+                out.append(_verdict(self.label(c), cmp, m, best.improvement_pct[c][m.key]))
+        return out
+
+    def headline(self) -> list[str]:
+        """The answer first: per active controller, the mean improvement of each metric over
+        all valid runs with its CI, the deciding test's p and decision, and the best-matched
+        run's figure."""
+        out = []
+        by_ctrl: dict[str, list[Verdict]] = {}
+        for v in self.verdicts():
+            by_ctrl.setdefault(v.controller, []).append(v)
+        specs = {m.key: m for m in self.settings.metrics}
+        for c, vs in by_ctrl.items():
+            parts = []
+            for v in vs:
+                ci = f"{v.confidence:.0%} CI {v.ci_low_pct:.1f} to {v.ci_high_pct:.1f} %"
+                if not v.ci_reliable:
+                    ci += ", indicative"
                 parts.append(
-                    f"{m.label.lower()} {ci.estimate:.1f} % "
-                    f"({ci.confidence:.0%} CI {ci.low:.1f} to {ci.high:.1f} %, "
-                    f"p = {cmp.welch.p_value:.2g}, {sig}; best-matched run "
-                    f"{best.improvement_pct[c][m.key]:.1f} %)"
+                    f"{specs[v.metric].label.lower()} {v.improvement_pct:.1f} % ({ci}, "
+                    f"{v.test} p {format_p(v.p)}, {v.decision}; best-matched run "
+                    f"{v.best_matched_pct:.1f} %)"
                 )
-            if parts:
-                n = cmp.controller_summary.n
-                out.append(
-                    f"{self.label(c)} against {self.label(self.settings.baseline)}, mean RMS "
-                    f"improvement over {n} valid runs: " + "; ".join(parts) + "."
-                )
+            n = vs[0].n_controller
+            out.append(
+                f"{self.label(c)} against {self.label(self.settings.baseline)}, mean RMS "
+                f"improvement over {n} valid runs: " + "; ".join(parts) + "."
+            )
         return out
 
     def to_pandas(self) -> pd.DataFrame:
         """Table 6 as a DataFrame (see :meth:`ComparisonTable.to_pandas`)."""
         return self.table6().to_pandas()
+
+
+def _verdict(name: str, cmp: ControllerComparison, m: MetricSpec, best_pct: float) -> Verdict:
+    """One :class:`Verdict` and its line, e.g. "AFSA-BP&T-S lowers sprung-mass RMS by
+    62.8 % (95 % CI 62.0–63.7, n = 19 + 19, permutation p < 0.001, significant);
+    best-matched run 61.7 %". "raises" (and the CI of the rise) when the rate is negative."""
+    ci = cmp.improvement
+    nb, nc = cmp.baseline_summary.n, cmp.controller_summary.n
+    est, lo, hi = ci.estimate, ci.low, ci.high
+    verb = "lowers" if est >= 0 else "raises"
+    if est < 0:
+        est, lo, hi = -est, -hi, -lo
+    label = axis_label(m)
+    ci_text = f"{ci.confidence * 100:.0f} % CI {_range_text(lo, hi)}"
+    if not cmp.ci_reliable:
+        ci_text = f"indicative {ci_text} from fewer than {MIN_RUNS_RELIABLE_CI} runs per group"
+    p_text = f"{cmp.test} p {format_p(cmp.p_value)}"
+    if cmp.decision == "n too small":
+        p_text += (
+            f": n too small to reach significance (smallest attainable {cmp.test} p = "
+            f"{cmp.p_min:.2g} with {nb} + {nc} runs)"
+        )
+    else:
+        p_text += f", {cmp.decision}"
+    text = (
+        f"{name} {verb} {label} by {est:.1f} % ({ci_text}, n = {nb} + {nc}, {p_text}); "
+        f"best-matched run {best_pct:.1f} %"
+    )
+    return Verdict(
+        controller=cmp.controller,
+        metric=m.key,
+        label=label,
+        improvement_pct=ci.estimate,
+        ci_low_pct=ci.low,
+        ci_high_pct=ci.high,
+        ci_method=cmp.ci_method,
+        n_baseline=nb,
+        n_controller=nc,
+        test=cmp.test,
+        p=cmp.p_value,
+        p_min=cmp.p_min,
+        decision=cmp.decision,
+        best_matched_pct=best_pct,
+        text=text,
+        confidence=ci.confidence,
+        ci_reliable=cmp.ci_reliable,
+    )
 
 
 def _order(controllers: Iterable[str], baseline: str) -> tuple[str, ...]:

@@ -3,15 +3,20 @@
 Beside the paper's one best-matched run per controller (§3.2), every metric and every
 improvement rate over all valid runs: :func:`summarize`, :func:`bootstrap_ci`,
 :func:`improvement_ci` (the two groups resampled independently), :func:`welch_t_test`,
-:func:`permutation_test` (exact or seeded Monte Carlo) and :func:`hedges_g`. Tests and
-effect sizes are computed on ``baseline - controller``: for RMS, positive means the
-controller is better. Same ``seed``, same numbers. Definitions: ``docs/analysis.md``.
+:func:`permutation_test` (exact or seeded Monte Carlo), its resolution
+:func:`permutation_resolution`, and :func:`hedges_g` with :func:`hedges_g_ci`. The
+permutation test decides significance (:data:`DECIDING_TEST`); Welch's t-test is shown
+beside it. A bootstrap CI from fewer than :data:`MIN_RUNS_RELIABLE_CI` runs per group is
+marked indicative. Tests and effect sizes are computed on ``baseline - controller``: for
+RMS, positive means the controller is better. Same ``seed``, same numbers. Definitions:
+``docs/analysis.md``.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
@@ -19,13 +24,23 @@ from typing import Literal
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike
-from scipy import special, stats
+from scipy import optimize, special, stats
 
 from fieldkit.analysis._validate import as_signal
 from fieldkit.core.errors import AnalysisError, ParameterError, unknown_name
 
 Alternative = Literal["two-sided", "greater", "less"]
 _ALTERNATIVES = ("two-sided", "greater", "less")
+
+DECIDING_TEST = "permutation"
+"""Short name of the test whose p decides significance in every table and sentence."""
+
+MIN_RUNS_RELIABLE_CI = 10
+"""Fewest runs per group for which a bootstrap CI is stated as a CI; below it the CI is
+marked indicative. With n runs the bootstrap spread of a mean is the ddof-0 standard error,
+so a nominal 95 % interval covers about ``P(|t_{n-1}| < 1.96 sqrt((n - 1) / n))`` for
+normal data (:func:`bootstrap_coverage_normal`): 0.60 at n = 2, 0.85 at n = 5, 0.898 at
+n = 9, 0.904 at n = 10; 10 is the first n at which it reaches 0.90 (``docs/analysis.md``)."""
 
 
 def _sample(values: ArrayLike, name: str, min_len: int = 2) -> np.ndarray:
@@ -47,7 +62,8 @@ class ConfidenceInterval:
     confidence: float
     """Confidence level, e.g. 0.95."""
     method: str
-    """``"BCa"``, ``"percentile"`` or ``"degenerate"`` (all values equal)."""
+    """``"BCa"``, ``"percentile"`` (asked for, or where BCa's bias or acceleration is
+    undefined), ``"degenerate"`` (all values equal) or ``"noncentral t"`` (:func:`hedges_g_ci`)."""
     n_resamples: int
     seed: int
 
@@ -85,6 +101,54 @@ class Summary:
             "ci_high": self.ci.high,
             "confidence": self.ci.confidence,
         }
+
+
+def bootstrap_coverage_normal(n: int, confidence: float = 0.95) -> float:
+    """Approximate coverage of a nominal ``confidence`` bootstrap CI of a mean of ``n``
+    normal values [-].
+
+    The bootstrap distribution of the mean has the ddof-0 standard error ``s sqrt((n-1)/n)
+    / sqrt(n)`` and (near) normal quantiles, so the interval is ``mean +- z s sqrt((n-1)/n)
+    / sqrt(n)``, whose coverage is ``P(|t_{n-1}| < z sqrt((n - 1) / n))``. Defines
+    :data:`MIN_RUNS_RELIABLE_CI`.
+    """
+    _check_confidence(confidence)
+    if n < 2:
+        raise ParameterError(f"bootstrap coverage needs n >= 2 runs, got {n}")
+    z = float(stats.norm.ppf(0.5 + confidence / 2.0))
+    return float(1.0 - 2.0 * stats.t.sf(z * math.sqrt((n - 1) / n), n - 1))
+
+
+def _bootstrap(
+    data: tuple[np.ndarray, ...],
+    stat: Callable[..., np.ndarray],
+    *,
+    method: str,
+    confidence: float,
+    n_resamples: int,
+    seed: int,
+) -> tuple[float, float, str]:
+    """``scipy.stats.bootstrap`` CI (low, high, method): BCa falls back to the percentile
+    interval when its bias or acceleration is undefined (a non-finite bound)."""
+    for meth in (method, "percentile") if method == "BCa" else (method,):
+        with warnings.catch_warnings():
+            # an undefined BCa shows as a non-finite bound, handled below
+            warnings.simplefilter("ignore", stats.DegenerateDataWarning)
+            warnings.simplefilter("ignore", RuntimeWarning)
+            res = stats.bootstrap(
+                data,
+                stat,
+                n_resamples=n_resamples,
+                confidence_level=confidence,
+                method=meth,
+                rng=np.random.default_rng(seed),
+                vectorized=True,
+                paired=False,
+            )
+        lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+        if math.isfinite(lo) and math.isfinite(hi):
+            return lo, hi, meth
+    return lo, hi, method
 
 
 def bootstrap_ci(
@@ -134,19 +198,10 @@ def bootstrap_ci(
     est = float(vec(x))
     if np.all(x == x[0]):
         return ConfidenceInterval(est, est, est, confidence, "degenerate", n_resamples, seed)
-    res = stats.bootstrap(
-        (x,),
-        vec,
-        n_resamples=n_resamples,
-        confidence_level=confidence,
-        method=method,
-        rng=np.random.default_rng(seed),
-        vectorized=True,
+    lo, hi, used = _bootstrap(
+        (x,), vec, method=method, confidence=confidence, n_resamples=n_resamples, seed=seed
     )
-    ci = res.confidence_interval
-    return ConfidenceInterval(
-        est, float(ci.low), float(ci.high), confidence, method, n_resamples, seed
-    )
+    return ConfidenceInterval(est, lo, hi, confidence, used, n_resamples, seed)
 
 
 def summarize(
@@ -203,20 +258,10 @@ def improvement_ci(
     est = float(stat(p, a))
     if np.all(p == p[0]) and np.all(a == a[0]):
         return ConfidenceInterval(est, est, est, confidence, "degenerate", n_resamples, seed)
-    res = stats.bootstrap(
-        (p, a),
-        stat,
-        n_resamples=n_resamples,
-        confidence_level=confidence,
-        method=method,
-        rng=np.random.default_rng(seed),
-        vectorized=True,
-        paired=False,
+    lo, hi, used = _bootstrap(
+        (p, a), stat, method=method, confidence=confidence, n_resamples=n_resamples, seed=seed
     )
-    ci = res.confidence_interval
-    return ConfidenceInterval(
-        est, float(ci.low), float(ci.high), confidence, method, n_resamples, seed
-    )
+    return ConfidenceInterval(est, lo, hi, confidence, used, n_resamples, seed)
 
 
 @dataclass(frozen=True)
@@ -332,6 +377,42 @@ def permutation_test(
     )
 
 
+def permutation_resolution(
+    n_a: int,
+    n_b: int,
+    n_resamples: int = 9999,
+    alternative: Alternative = "two-sided",
+) -> float:
+    """The smallest p :func:`permutation_test` can return for groups of ``n_a`` and ``n_b``
+    runs [-] (its resolution).
+
+    Exact (``C(n_a + n_b, n_a) <= n_resamples``): the most extreme relabelling is the only
+    one as extreme as itself when the values are distinct, so one-sided ``1 / C(n_a + n_b,
+    n_a)``; Monte Carlo: ``1 / (n_resamples + 1)``. Two-sided doubles it (the test's ``2
+    min(p_less, p_greater)``), capped at 1. Tied values can only raise the smallest p. When
+    it is at least alpha no outcome can be significant: 2 + 2 runs give 2 / 6 = 0.33.
+    """
+    if alternative not in _ALTERNATIVES:
+        raise unknown_name("alternative", str(alternative), list(_ALTERNATIVES))
+    if n_a < 1 or n_b < 1:
+        raise ParameterError(f"permutation resolution needs >= 1 run per group, got {n_a}, {n_b}")
+    if n_resamples < 1:
+        raise ParameterError(f"n_resamples must be >= 1, got {n_resamples}")
+    n_combos = math.comb(n_a + n_b, n_a)
+    one_sided = 1.0 / n_combos if n_combos <= n_resamples else 1.0 / (n_resamples + 1)
+    return min(1.0, 2.0 * one_sided) if alternative == "two-sided" else one_sided
+
+
+def format_p(p: float) -> str:
+    """A p-value as shown: ``"< 0.001"`` below 0.001, else two significant digits
+    (``"= 0.013"``, ``"= 0.33"``, ``"= 1"``)."""
+    if not math.isfinite(p):
+        return "= n/a"
+    if p < 0.001:
+        return "< 0.001"
+    return f"= {p:.2g}"
+
+
 def paired_permutation_test(
     a: ArrayLike,
     b: ArrayLike,
@@ -403,6 +484,64 @@ def hedges_g(a: ArrayLike, b: ArrayLike) -> float:
     return d * j
 
 
+def hedges_g_ci(a: ArrayLike, b: ArrayLike, *, confidence: float = 0.95) -> ConfidenceInterval:
+    """Hedges' g of ``a - b`` with its CI by inverting the noncentral t distribution.
+
+    With equal variances ``t = d sqrt(n_a n_b / (n_a + n_b))`` follows a noncentral t with
+    ``n_a + n_b - 2`` degrees of freedom and noncentrality ``delta sqrt(n_a n_b / (n_a +
+    n_b))``; the bounds are the noncentralities at which the observed t sits at the upper
+    and lower ``(1 - confidence) / 2`` quantiles (Steiger & Fouladi 1997), scaled back to d
+    and multiplied by Hedges' J as the estimate is. Method ``"noncentral t"``.
+    """
+    _check_confidence(confidence)
+    x = _sample(a, "sample a")
+    y = _sample(b, "sample b")
+    d = cohens_d(x, y)
+    g = hedges_g(x, y)
+    j = g / d if d != 0.0 else 1.0
+    scale = math.sqrt(x.size * y.size / (x.size + y.size))
+    df = x.size + y.size - 2
+    t_obs = d * scale
+    tail = (1.0 - confidence) / 2.0
+
+    def bound(q: float) -> float:
+        # nct.cdf(t_obs, df, nc) falls monotonically with nc: bracket, then solve. The
+        # bracket grows in steps of ~1 (the noncentral t's spread), so nct stays in the
+        # range where scipy evaluates it (far tails give NaN).
+        def f(nc: float) -> float:
+            return float(stats.nct.cdf(t_obs, df, nc)) - q
+
+        step = 2.0 + abs(t_obs) / max(df, 1) ** 0.5
+        lo, hi = t_obs - step, t_obs + step
+        for _ in range(1000):  # bounded: NaN or a flat tail ends in the fallback below
+            if not f(lo) < 0.0:
+                break
+            lo -= step
+        for _ in range(1000):
+            if not f(hi) > 0.0:
+                break
+            hi += step
+        return float(optimize.brentq(f, lo, hi, xtol=1e-10))
+
+    try:
+        with np.errstate(all="ignore"):
+            nc_low, nc_high = bound(1.0 - tail), bound(tail)
+        if not (math.isfinite(nc_low) and math.isfinite(nc_high)):
+            raise ValueError("non-finite bound")
+    except (ValueError, RuntimeError):
+        # far in the tails scipy's noncentral t gives NaN (few runs, a huge effect): the
+        # large-sample standard error of g (Hedges & Olkin 1985, eq. 5.15) instead
+        n = x.size + y.size
+        se = math.sqrt(n / (x.size * y.size) + g * g / (2.0 * n))
+        z = float(stats.norm.ppf(1.0 - tail))
+        return ConfidenceInterval(
+            g, g - z * se, g + z * se, confidence, "normal approximation", 0, 0
+        )
+    return ConfidenceInterval(
+        g, nc_low / scale * j, nc_high / scale * j, confidence, "noncentral t", 0, 0
+    )
+
+
 @dataclass(frozen=True)
 class ControllerComparison:
     """One metric, one controller against the baseline, over all valid runs."""
@@ -421,16 +560,78 @@ class ControllerComparison:
     hedges_g: float
     """Effect size of baseline - controller (positive = controller lower)."""
     alpha: float
-    """Significance level used for :attr:`significant`."""
+    """Significance level of the deciding (permutation) test."""
+    hedges_g_ci: ConfidenceInterval | None = None
+    """Hedges' g with its noncentral-t CI (:func:`hedges_g_ci`); None when undefined."""
+
+    @property
+    def test(self) -> str:
+        """Name of the test that decides significance (:data:`DECIDING_TEST`)."""
+        return DECIDING_TEST
+
+    @property
+    def p_value(self) -> float:
+        """p of the deciding test (two-sided permutation test) [-]."""
+        return self.permutation.p_value
+
+    @property
+    def p_min(self) -> float:
+        """Smallest p the permutation test can return with these n [-]
+        (:func:`permutation_resolution`)."""
+        n = self.permutation.n_resamples or 1
+        return permutation_resolution(
+            self.baseline_summary.n, self.controller_summary.n, n, "two-sided"
+        )
+
+    @property
+    def can_reach_significance(self) -> bool:
+        """Whether any outcome could be significant at :attr:`alpha` with these n."""
+        return self.p_min < self.alpha
+
+    @property
+    def decision(self) -> str:
+        """``"significant"``, ``"not significant"`` (permutation p against alpha) or ``"n
+        too small"`` (even the most extreme outcome could not reach alpha)."""
+        if not self.can_reach_significance:
+            return "n too small"
+        return "significant" if self.p_value < self.alpha else "not significant"
 
     @property
     def significant(self) -> bool:
-        """Both tests reject equal means at :attr:`alpha` (two-sided)."""
-        return self.welch.p_value < self.alpha and self.permutation.p_value < self.alpha
+        """The permutation test rejects equal means at :attr:`alpha` (two-sided)."""
+        return self.decision == "significant"
+
+    @property
+    def p_text(self) -> str:
+        """The deciding p with its test's name, and the resolution when it bars
+        significance: ``"permutation p < 0.001"``, ``"permutation p = 0.33 (smallest
+        attainable 0.33 with 2 + 2 runs)"``."""
+        text = f"{DECIDING_TEST} p {format_p(self.p_value)}"
+        if not self.can_reach_significance:
+            nb, nc = self.baseline_summary.n, self.controller_summary.n
+            text += f" (smallest attainable {self.p_min:.2g} with {nb} + {nc} runs)"
+        return text
+
+    @property
+    def ci_reliable(self) -> bool:
+        """Whether both groups have at least :data:`MIN_RUNS_RELIABLE_CI` runs (else the
+        bootstrap CI of the improvement is indicative only)."""
+        return min(self.baseline_summary.n, self.controller_summary.n) >= MIN_RUNS_RELIABLE_CI
+
+    @property
+    def ci_method(self) -> str:
+        """How the improvement CI was computed: ``"bootstrap BCa"``, ``"bootstrap
+        percentile"`` or ``"degenerate"``; ``", indicative"`` appended below
+        :data:`MIN_RUNS_RELIABLE_CI` runs per group."""
+        m = self.improvement.method
+        text = m if m == "degenerate" else f"bootstrap {m}"
+        return text if self.ci_reliable else f"{text}, indicative"
 
     def to_pandas(self) -> pd.DataFrame:
-        """One row with the means, CIs, improvement, p-values and effect size."""
+        """One row with the means, CIs, improvement, p-values, the deciding test, its
+        resolution and decision, and the effect size with its CI."""
         b, c = self.baseline_summary, self.controller_summary
+        g = self.hedges_g_ci
         row = {
             "metric": self.metric,
             "baseline": self.baseline,
@@ -450,6 +651,13 @@ class ControllerComparison:
             "p_permutation": self.permutation.p_value,
             "hedges_g": self.hedges_g,
             "significant": self.significant,
+            "test": self.test,
+            "p": self.p_value,
+            "p_min": self.p_min,
+            "ci_method": self.ci_method,
+            "decision": self.decision,
+            "hedges_g_ci_low": g.low if g is not None else math.nan,
+            "hedges_g_ci_high": g.high if g is not None else math.nan,
         }
         return pd.DataFrame([row])
 
@@ -466,7 +674,8 @@ def compare_controllers(
     seed: int = 0,
     alpha: float = 0.05,
 ) -> ControllerComparison:
-    """Summaries, improvement CI, Welch and permutation tests and Hedges' g for one metric.
+    """Summaries, improvement CI, the permutation test (deciding) and Welch's t-test, and
+    Hedges' g with its CI for one metric.
 
     Parameters
     ----------
@@ -508,4 +717,5 @@ def compare_controllers(
         permutation=permutation_test(p, c, n_resamples=n_resamples, seed=seed),
         hedges_g=hedges_g(p, c),
         alpha=alpha,
+        hedges_g_ci=hedges_g_ci(p, c, confidence=confidence),
     )

@@ -2,9 +2,9 @@
 
 A plan is a tree of frozen dataclasses, one per TOML table (``[campaign]``, ``[sprayer]``,
 ``[section]``, ``[section.corrugation]``, ``[runs]``, ``[speed]``, ``[position]``,
-``[thermal]``, ``[recording]`` and the ``[[faults]]`` array). Every key has a unit in its
-name; :func:`load_plan` rejects unknown keys, wrong types and values out of range with an
-error naming the file, the table and the key. :func:`write_plan` writes a plan back as
+``[thermal]``, ``[recording]``, ``[seat]`` and the ``[[faults]]`` array). Every key has a
+unit in its name; :func:`load_plan` rejects unknown keys, wrong types and values out of
+range with an error naming the file, the table and the key. :func:`write_plan` writes a plan back as
 TOML that :func:`load_plan` reads to an equal plan.
 
 The default plan, ``fieldkit/data/campaigns/paper-field.toml`` (:func:`default_plan`), is
@@ -26,7 +26,8 @@ from typing import Any
 from fieldkit.campaign.tomlio import build, fail, table_lines, toml_value
 from fieldkit.core.atomic import NEW_FILE_MODE, atomic_write_bytes
 from fieldkit.core.errors import ParameterError
-from fieldkit.core.schema import load_toml, suggestion
+from fieldkit.core.run import seat_position
+from fieldkit.core.schema import as_table, check_keys, load_toml, suggestion
 from fieldkit.core.units import KMH
 
 ORDERS: tuple[str, ...] = ("blocked", "interleaved")
@@ -226,6 +227,16 @@ class RecordingPlan:
 
 
 @dataclass(frozen=True)
+class SeatPlan:
+    """``[seat]``: where the operator sits, for the whole-body vibration exposure."""
+
+    position_m: tuple[float, float, float] | None = None
+    """Seat position ``[x, y, z]`` in the body frame of :mod:`fieldkit.core.signals`: x
+    forward of the centre of mass, y left, z up [m]; written into every run's metadata
+    (``seat_position_m``). None: the report assumes a default and says so."""
+
+
+@dataclass(frozen=True)
 class FaultPlan:
     """One ``[[faults]]`` entry: a bad run on purpose."""
 
@@ -257,6 +268,7 @@ class CampaignPlan:
     position: PositionPlan = field(default_factory=PositionPlan)
     thermal: ThermalPlan = field(default_factory=ThermalPlan)
     recording: RecordingPlan = field(default_factory=RecordingPlan)
+    seat: SeatPlan = field(default_factory=SeatPlan)
     faults: tuple[FaultPlan, ...] = ()
     source: str = field(default="<plan>", compare=False)
     """File the plan was read from (for messages; not written)."""
@@ -307,7 +319,7 @@ def plan_from_dict(data: Mapping[str, Any], *, source: str = "<plan>") -> Campai
         out of range, unknown controller, preset, sensor set or actuator, a fault on a run
         that is not planned, a section too short for the runs.
     """
-    valid = [*_TABLES, "faults"]
+    valid = [*_TABLES, "seat", "faults"]
     unknown = [name for name in data if name not in valid]
     if unknown:
         raise fail(
@@ -318,6 +330,8 @@ def plan_from_dict(data: Mapping[str, Any], *, source: str = "<plan>") -> Campai
     kwargs: dict[str, Any] = {
         name: build(cls, data[name], source, name) for name, cls in _TABLES.items() if name in data
     }
+    if "seat" in data:
+        kwargs["seat"] = _seat(data["seat"], source)
     raw_faults = data.get("faults", [])
     if not isinstance(raw_faults, list):
         raise fail(source, "[[faults]]", "must be an array of tables")
@@ -353,6 +367,19 @@ def default_plan_path(name: str = DEFAULT_PLAN_NAME) -> Path:
 def default_plan() -> CampaignPlan:
     """The paper's field trial, ``fieldkit/data/campaigns/paper-field.toml``."""
     return load_plan(default_plan_path())
+
+
+def _seat(table: Any, source: str) -> SeatPlan:
+    """``[seat]``: only ``position_m``, three finite numbers in metres."""
+
+    def error(message: str) -> ParameterError:
+        return ParameterError(f"{source}: {message}")
+
+    as_table(table, where="[seat]", error=error)
+    check_keys(table, ("position_m",), where="[seat]", error=error)
+    if "position_m" not in table:
+        return SeatPlan()
+    return SeatPlan(seat_position(table["position_m"], where="[seat] position_m", error=error))
 
 
 # --- validation --------------------------------------------------------------------------
@@ -566,6 +593,8 @@ def plan_to_toml(plan: CampaignPlan, *, header: str = "") -> str:
         if lines:
             lines.append("")
         lines += table_lines(name, getattr(plan, name))
+    if plan.seat.position_m is not None:
+        lines += ["", "[seat]", f"position_m = {toml_value(plan.seat.position_m)}"]
     for f in plan.faults:
         lines += ["", "[[faults]]"]
         lines += [f"{x.name} = {toml_value(getattr(f, x.name))}" for x in dataclasses.fields(f)]

@@ -38,6 +38,7 @@ from fieldkit.campaign.thermal import temperature_curve
 from fieldkit.core.atomic import NEW_FILE_MODE, atomic_write_bytes
 from fieldkit.core.errors import FieldkitError, ParameterError, RecordingError
 from fieldkit.core.paper import TABLE6
+from fieldkit.core.run import SEAT_POSITION_KEY, SEAT_POSITION_SOURCE_KEY
 from fieldkit.core.signals import BODY_SIGNALS, CORNERS, D_ALPHA1, D_ALPHA2, D_BETA, D_MODE
 from fieldkit.recording import schemas
 from fieldkit.recording.model import MessageStream, Recording
@@ -259,6 +260,9 @@ def build_recording(plan: CampaignPlan, sim: SimulatedRun) -> tuple[Recording, d
         "fieldkit_version": __version__,
         "displacement_static_m": sset.displacement_static_m,
     }
+    if plan.seat.position_m is not None:  # the plan's [seat]; ingest parses it into extra
+        meta[SEAT_POSITION_KEY] = json.dumps(list(plan.seat.position_m))
+        meta[SEAT_POSITION_SOURCE_KEY] = f"campaign plan {Path(plan.source).name} [seat]"
     return Recording(meta, sset.calibration(), streams), info
 
 

@@ -14,6 +14,7 @@ the recording).
 from __future__ import annotations
 
 import dataclasses
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -21,6 +22,7 @@ from typing import Any
 import pandas as pd
 
 from fieldkit.core.errors import AnalysisError
+from fieldkit.core.schema import Error, as_float_list
 from fieldkit.core.signals import CORNERS
 
 STANDARD_CHANNELS: Mapping[str, str] = {
@@ -40,10 +42,46 @@ STANDARD_CHANNELS: Mapping[str, str] = {
     **{f"pressure_{c}": "Pa" for c in CORNERS},
     **{f"valve_cmd_{c}": "V" for c in CORNERS},
     "oil_temperature": "degC",
+    "seat_acc_x": "m/s^2",
+    "seat_acc_y": "m/s^2",
+    "seat_acc_z": "m/s^2",
 }
 """The analysis channels a calibrated run may hold, with their units. ``body_acc`` is the
 vertical acceleration at the centre of mass with gravity and tilt removed; pitch and roll
-follow the sign conventions of :mod:`fieldkit.core.signals`."""
+follow the sign conventions of :mod:`fieldkit.core.signals`. ``seat_acc_x/y/z`` are a
+recorded seat accelerometer in the body frame (x forward, y left, z up), as it reads:
+where present, the operator's exposure uses them instead of the rigid-body estimate at
+the seat position (``docs/exposure.md``)."""
+
+SEAT_POSITION_KEY = "seat_position_m"
+"""``RunMeta.extra`` key of the operator's seat position ``[x, y, z]`` [m] in the body frame
+(x forward of the centre of mass, y left, z up), from ``[seat] position_m`` of the
+campaign plan or the channel map."""
+SEAT_POSITION_SOURCE_KEY = "seat_position_source"
+"""``RunMeta.extra`` key saying where :data:`SEAT_POSITION_KEY` came from (the file)."""
+SEAT_POSITION_LIMIT_M = 20.0
+"""Largest distance of a seat coordinate from the centre of mass [m]: a sprayer is a few
+metres long, so a larger value is in the wrong unit (millimetres) or frame."""
+
+
+def seat_position(value: Any, *, where: str, error: Error) -> tuple[float, float, float]:
+    """``value`` as a seat position ``(x, y, z)`` [m]: a list of three finite numbers (or its
+    JSON text, as a recording's string metadata holds it), each within
+    :data:`SEAT_POSITION_LIMIT_M` of the centre of mass (``where`` names the file and key in
+    the error ``error`` builds)."""
+    if isinstance(value, str):
+        try:
+            value = json.loads(value)
+        except ValueError:
+            raise error(f"{where} must be [x, y, z] in metres, got {value[:60]!r}") from None
+    x, y, z = as_float_list(value, where=where, error=error, length=3)
+    for axis, v in zip("xyz", (x, y, z), strict=True):
+        if abs(v) > SEAT_POSITION_LIMIT_M:
+            raise error(
+                f"{where} {axis} = {v:g} is more than {SEAT_POSITION_LIMIT_M:g} m from the "
+                "centre of mass; give [x, y, z] in metres in the body frame"
+            )
+    return (x, y, z)
 
 
 @dataclass(frozen=True)

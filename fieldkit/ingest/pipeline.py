@@ -30,7 +30,14 @@ from numpy.typing import NDArray
 from fieldkit.core.atomic import sha256_file
 from fieldkit.core.errors import FieldkitError, IngestError
 from fieldkit.core.files import file_kind
-from fieldkit.core.run import STANDARD_CHANNELS, QualityFlag, Run, RunMeta
+from fieldkit.core.run import (
+    SEAT_POSITION_KEY,
+    STANDARD_CHANNELS,
+    QualityFlag,
+    Run,
+    RunMeta,
+    seat_position,
+)
 from fieldkit.core.signals import CORNERS
 from fieldkit.ingest import derive, orientation
 from fieldkit.ingest.quality import (
@@ -452,6 +459,11 @@ def recording_to_run(
         "oil_temperature_start_degc",
     }
     extra: dict[str, Any] = {k: v for k, v in md.items() if k not in known}
+    if SEAT_POSITION_KEY in extra:  # JSON text in the file, [x, y, z] [m] in the run
+        where = f"{src}: metadata {SEAT_POSITION_KEY!r}"
+        extra[SEAT_POSITION_KEY] = list(
+            seat_position(md[SEAT_POSITION_KEY], where=where, error=IngestError)
+        )
     extra.update(
         {
             "source_format": rec.format,

@@ -35,6 +35,9 @@ A channel map is a small TOML file (example: ``recordings/channelmap.example.tom
     dbc = "sprayer.dbc"
     speed = { message = "GroundSpeed", signal = "speed", unit = "km/h" }  # -> /vehicle/speed
 
+    [seat]                          # the operator's seat, body frame: x forward of the
+    position_m = [1.8, 0.0, 1.0]    # centre of mass, y left, z up [m]
+
 A channel entry that is a table names a channel a foreign logger stores in engineering
 units: ``value * scale + offset`` is in ``unit`` (default: the unit the file states), which
 :data:`fieldkit.core.units.SI_UNITS` converts to SI; the channel then carries an identity
@@ -55,10 +58,17 @@ accelerometer, gyro and ``[mag]`` (:mod:`fieldkit.ingest.orientation`) even wher
 has quaternions (a cheap onboard fusion); ``"recorded"`` (default) uses them and estimates
 only where they are absent, zero or not unit. The request reaches ingest as the recording
 metadata ``imu_orientation = "estimate"``.
+
+``[seat] position_m`` is where the operator sits, for the whole-body vibration exposure
+(``docs/exposure.md``); it reaches the run's metadata as ``seat_position_m`` (replacing one
+the recording holds). A seat accelerometer is mapped as analog channels ``seat_acc_x``,
+``seat_acc_y``, ``seat_acc_z`` (body frame, m/s^2 or a unit such as ``"g"``).
 """
 
 from __future__ import annotations
 
+import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -69,12 +79,13 @@ from numpy.typing import NDArray
 from fieldkit.core import schema as _schema
 from fieldkit.core.errors import FieldkitError, RecordingError
 from fieldkit.core.files import read_bounded_bytes
+from fieldkit.core.run import SEAT_POSITION_KEY, SEAT_POSITION_SOURCE_KEY, seat_position
 from fieldkit.core.schema import Error, load_toml
 from fieldkit.core.units import SI_UNITS, si_conversion
 from fieldkit.recording import schemas
 from fieldkit.recording.csv import numbers, read_table
 from fieldkit.recording.messages import FIELD_MAP
-from fieldkit.recording.model import AnalogStream, MessageStream, Recording, Stream
+from fieldkit.recording.model import AnalogStream, MessageStream, MetaValue, Recording, Stream
 from fieldkit.sensors.calibration import Calibration, ChannelCalibration
 from fieldkit.sensors.imu import quat_from_rpy, quat_multiply
 
@@ -91,6 +102,7 @@ _KEYS = (
     "calibration_file",
     "csv",
     "can",
+    "seat",
 )
 """Keys of a channel map's top level."""
 _IMU_KEYS = ("topic", "mount_rpy_deg", "mount_matrix", "orientation", "group", "fields", "units")
@@ -208,6 +220,8 @@ class ChannelMap:
     """``[can] dbc``: the DBC that decodes CAN logs (relative to the map), or None."""
     can_speed: CanSpeed | None = None
     """``[can] speed``: the DBC signal that becomes ``/vehicle/speed``."""
+    seat_position_m: tuple[float, float, float] | None = None
+    """``[seat] position_m``: the operator's seat ``(x, y, z)`` in the body frame [m]."""
 
     @classmethod
     def load(cls, path: str | Path) -> ChannelMap:
@@ -263,6 +277,12 @@ class ChannelMap:
         channels, foreign = _analog_entries(analog.get("channels", {}), bad)
         csv = _csv_section(top, bad)
         dbc_path, can_speed = _can_section(top, source, bad)
+        seat = _sub_table(top, "seat", ("position_m",), bad)
+        seat_m = (
+            seat_position(seat["position_m"], where="[seat] position_m", error=bad)
+            if "position_m" in seat
+            else None
+        )
         if "calibration" in top and "calibration_file" in top:
             raise bad("gives both calibration and calibration_file; give one")
         calibration = None
@@ -306,6 +326,7 @@ class ChannelMap:
             csv=csv,
             dbc_path=dbc_path,
             can_speed=can_speed,
+            seat_position_m=seat_m,
         )
 
     def apply(self, rec: Recording) -> Recording:
@@ -352,18 +373,26 @@ class ChannelMap:
                 streams[topic] = s
         if self.time_base == "log":
             streams = {t: replace(s, stamp_ns=s.log_time_ns.copy()) for t, s in streams.items()}
-        metadata = dict(rec.metadata)
-        if self.imu_orientation == "estimate":
-            metadata[IMU_ORIENTATION_KEY] = "estimate"
         return replace(
             rec,
-            metadata=metadata,
+            metadata=self._metadata(rec.metadata),
             streams=streams,
             calibration=self._with_identity(
                 rec.calibration if rec.calibration is not None else self.calibration,
                 streams.get("/daq/analog"),
             ),
         )
+
+    def _metadata(self, base: Mapping[str, MetaValue]) -> dict[str, MetaValue]:
+        """``base`` with what the map states for ingest: the orientation request and the
+        seat position (JSON text ``[x, y, z]`` [m], as string metadata holds it)."""
+        metadata = dict(base)
+        if self.imu_orientation == "estimate":
+            metadata[IMU_ORIENTATION_KEY] = "estimate"
+        if self.seat_position_m is not None:
+            metadata[SEAT_POSITION_KEY] = json.dumps(list(self.seat_position_m))
+            metadata[SEAT_POSITION_SOURCE_KEY] = f"channel map {Path(self.source).name} [seat]"
+        return metadata
 
     def _imu_from_group(self, rec: Recording, where: str) -> dict[str, MessageStream]:
         """``/imu`` (and ``/imu/mag``) from the channels of ``[imu] group``, in SI units and
@@ -524,10 +553,7 @@ class ChannelMap:
             assert isinstance(a, AnalogStream)
             streams["/daq/analog"] = self._to_si(a, where)
         calibration = self._with_identity(self.calibration, streams.get("/daq/analog"))
-        md: dict[str, str | int | float | bool] = (
-            {IMU_ORIENTATION_KEY: "estimate"} if self.imu_orientation == "estimate" else {}
-        )
-        return Recording(md, calibration, streams, source=source, format="csv")
+        return Recording(self._metadata({}), calibration, streams, source=source, format="csv")
 
     def _csv_time(self, table: Any, tcol: str, unit: str, where: str) -> NDArray[np.int64]:
         """The time column in integer nanoseconds (scaled by its unit, origin added)."""

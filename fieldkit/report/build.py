@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import re
@@ -22,6 +23,7 @@ from typing import TYPE_CHECKING
 
 import pandas as pd
 
+from fieldkit.analysis.exposure import DEFAULT_WORKING_DAY_H
 from fieldkit.analysis.field import CONTROLLER_LABELS, FieldResults, FieldSettings, analyse_field
 from fieldkit.analysis.selection import (
     COMPONENTS,
@@ -40,10 +42,27 @@ from fieldkit.core.atomic import atomic_write_bytes
 from fieldkit.core.errors import ReportError
 from fieldkit.core.paper import paper_table
 from fieldkit.core.run import Run
-from fieldkit.report.figures import attenuation_bars, field_comparison, psd_comparison
+from fieldkit.report.exposure import exposure_section
+from fieldkit.report.figures import (
+    attenuation_bars,
+    field_comparison,
+    improvement_intervals,
+    psd_comparison,
+)
 from fieldkit.report.html import FigureBlock, Section, TableBlock, provenance_section, render_html
+from fieldkit.report.interactive import attenuation_chart, psd_chart, time_history_chart
 from fieldkit.report.pdf import write_pdf
+from fieldkit.report.printing import (
+    checks_summary,
+    inputs_summary,
+    quality_summary,
+    run_metrics_summary,
+    selection_summary,
+    summarised,
+)
 from fieldkit.report.provenance import Provenance, collect_provenance
+from fieldkit.report.runs import runs_section
+from fieldkit.report.summary import plan_block, summary_section
 from fieldkit.store.runstore import runs_from_store
 
 if TYPE_CHECKING:
@@ -99,7 +118,16 @@ def build_report(
     """
     out = Path(out_dir)
     html = render_html(sections, title=title, subtitle=subtitle, provenance=provenance)
-    every = [*sections, provenance_section(provenance)]
+    prov_sec = provenance_section(provenance)
+    # the PDF pins the recordings by one hash over theirs; the CSV and HTML list every file
+    prov_sec = dataclasses.replace(
+        prov_sec,
+        tables=tuple(
+            summarised(t, inputs_summary) if t.name == "provenance_inputs" else t
+            for t in prov_sec.tables
+        ),
+    )
+    every = [*sections, prov_sec]
     names: list[str] = []
     table_paths = []
     for sec in every:
@@ -118,7 +146,9 @@ def build_report(
     html_path = out / "report.html"
     _write_text(html_path, html)
     pdf_path = out / "report.pdf"
-    engine = write_pdf(pdf_path, html=html, sections=every, title=title, engine=pdf_engine)
+    engine = write_pdf(
+        pdf_path, html=html, sections=every, title=title, subtitle=subtitle, engine=pdf_engine
+    )
     return ReportPaths(out, html_path, pdf_path, tuple(table_paths), engine)
 
 
@@ -190,6 +220,13 @@ def _statistics_table(field: FieldResults) -> pd.DataFrame:
         "p_welch",
         "p_permutation",
         "hedges_g",
+        "hedges_g_ci_low",
+        "hedges_g_ci_high",
+        "test",
+        "p",
+        "p_min",
+        "ci_method",
+        "decision",
         "significant",
     ]
     return df[keep]
@@ -221,6 +258,7 @@ def field_report_sections(
     simulation_tables: Sequence[ComparisonTable] = (),
     simulation_figures: Sequence[FigureBlock] = (),
     welch: WelchSettings | None = None,
+    working_day_h: float = DEFAULT_WORKING_DAY_H,
 ) -> list[Section]:
     """Summary, field results, simulation studies, comfort and data quality sections.
 
@@ -235,49 +273,16 @@ def field_report_sections(
         (optional; a table named ``table4`` is compared with the field's improvements).
     welch
         PSD settings of the spectra (default :class:`WelchSettings`).
+    working_day_h
+        Hours of driving per day behind the operator's daily exposure A(8) [h].
     """
     by_id = {r.meta.run_id: r for r in runs}
     t6 = field.table6()
     t6_all = field.all_runs_table()
     sim4 = next((t for t in simulation_tables if t.name == "table4"), None)
     compare_notes = field_vs_simulation_notes(t6_all, sim4) if sim4 is not None else []
-    # summary: the answer first
-    headline = field.headline()
-    sel_text = ", ".join(f"{_label(c)} {rid}" for c, rid in field.selected.items())
-    summary = [
-        *headline,
-        f"Best-matched runs (§3.2 selection, scores in the field section): {sel_text}.",
-    ]
-    if not headline:
-        summary.insert(
-            0,
-            "Fewer than two valid runs per controller: only the best-matched "
-            "runs are compared, with no confidence interval.",
-        )
-    bullets = []
-    for c in field.controllers:
-        if c == field.settings.baseline:
-            continue
-        rates = t6.improvement_pct[c]
-        bullets.append(
-            f"{_label(c)}, best-matched run (Table 6): "
-            + ", ".join(f"{m.label.lower()} {rates[m.key]:.1f} %" for m in t6.metrics)
-            + " (paper: "
-            + ", ".join(
-                f"{paper_table('table6').improvement_pct.get(c, {}).get(m.key, float('nan')):.1f} %"
-                for m in t6.metrics
-            )
-            + ")."
-        )
-    bullets += [n for n in compare_notes if not n.startswith(("Why", "The real", "Table 6 is"))]
-    if compare_notes:
-        bullets.append(
-            "Field and simulation differ for the reasons listed under Table 6 (all runs)."
-        )
-    excluded = selection.excluded
-    if excluded:
-        bullets.append(f"{len(excluded)} run(s) excluded from the comparison (see data quality).")
-    sections = [Section("summary", "Summary", paragraphs=tuple(summary), bullets=tuple(bullets))]
+    # summary: the answer first (page one)
+    sections = [summary_section(runs, selection, field, compare_notes=compare_notes)]
     # field results
     fig_runs = _aligned_runs(by_id, selection, field)
     order: list[str] = [c for c in ("afsa-bp-ts", "bp-ts") if c in fig_runs]
@@ -293,6 +298,7 @@ def field_report_sections(
                 "passive one; legend RMS over the run. The active runs' time axes are shifted "
                 "by the selection's distance lag / mean speed so the curves line up on the "
                 "road.",
+                chart=time_history_chart(fig_runs, order=[field.settings.baseline, *order]),
             )
         )
     ws = welch or WelchSettings()
@@ -311,6 +317,7 @@ def field_report_sections(
             caption="; ".join(
                 sorted({sp.describe() for per in spectra.values() for sp in per.values()})
             ),
+            chart=psd_chart(spectra),
         )
     )
     imp = pd.DataFrame(
@@ -327,19 +334,34 @@ def field_report_sections(
         figures.append(
             FigureBlock.from_figure(
                 "attenuation",
-                attenuation_bars(imp, reference_pct=ref if not ref.empty else None),
-                title="Improvement rate of the best-matched runs (Fig. 11 layout)",
-                caption="Bars: fieldkit; open circles: the paper's Table 6.",
+                attenuation_bars(
+                    imp,
+                    reference_pct=ref if not ref.empty else None,
+                    **improvement_intervals(
+                        field.statistics(), {m.key: m.label for m in t6.metrics}, order
+                    ),
+                ),
+                title="Improvement rate against passive (Fig. 11 layout)",
+                caption="Printed figure: bars are the best-matched runs (Table 6), diamonds "
+                "with whiskers beside them the all-runs mean improvement and its 95 % CI, open "
+                "circles the paper's Table 6. Interactive chart: bars are the all-runs mean "
+                "with its 95 % CI, diamonds the best-matched runs, open circles the paper.",
+                chart=attenuation_chart(
+                    field, controllers=order, best_pct=imp, reference_pct=None if ref.empty else ref
+                ),
             )
         )
     sel_tables = (
-        TableBlock.from_frame(
-            "selection_scores",
-            _selection_table(selection),
-            title="Run selection: every component score and the weighted total",
-            caption="Scores in [0, 1]; total = weighted mean; rank within controller, ties "
-            "broken by run id; excluded runs show the reason.",
-            wide=True,
+        summarised(
+            TableBlock.from_frame(
+                "selection_scores",
+                _selection_table(selection),
+                title="Run selection: every component score and the weighted total",
+                caption="Scores in [0, 1]; total = weighted mean; rank within controller, ties "
+                "broken by run id; excluded runs show the reason.",
+                wide=True,
+            ),
+            selection_summary,
         ),
         TableBlock.from_frame(
             "selection_weights",
@@ -356,7 +378,10 @@ def field_report_sections(
                     "Table 6 takes one best-matched run per controller, as the paper does. The "
                     "all-runs table and the statistics use every run that passed the selection's "
                     "gates; improvement = (passive - controller) / passive x 100 %, positive = "
-                    "better; CIs by bootstrap, p-values by Welch's t-test and a permutation test."
+                    "better; CIs by bootstrap (BCa, percentile where BCa is undefined; "
+                    "indicative below 10 runs per group); significance decided by a two-sided "
+                    "permutation test, Welch's t-test shown beside it; effect size Hedges' g. "
+                    "The trial plan gives the runs per controller a next trial needs."
                 ),
             ),
             tables=(
@@ -366,10 +391,19 @@ def field_report_sections(
                     "statistics",
                     _statistics_table(field),
                     title="Controller comparisons over all valid runs (RMS)",
+                    caption="The permutation test (two-sided) decides; p_min is the smallest p "
+                    "it can reach with these run counts, so a comparison whose p_min is not "
+                    "below alpha reads 'n too small'. Welch's p is shown beside it. "
+                    "hedges_g: effect size of passive - controller with its noncentral-t CI.",
                     wide=True,
+                    key_columns=("metric", "baseline", "controller"),
                 ),
-                TableBlock.from_frame(
-                    "run_metrics", field.runs, title="Per-run metrics (valid runs)", wide=True
+                *((plan,) if (plan := plan_block(field)) is not None else ()),
+                summarised(
+                    TableBlock.from_frame(
+                        "run_metrics", field.runs, title="Per-run metrics (valid runs)", wide=True
+                    ),
+                    run_metrics_summary,
                 ),
                 *sel_tables,
             ),
@@ -420,6 +454,9 @@ def field_report_sections(
             ),
         )
     )
+    exposure = exposure_section(runs, field, working_day_h=working_day_h)
+    if exposure is not None:
+        sections.append(exposure)
     sections.append(
         Section(
             "quality",
@@ -431,11 +468,14 @@ def field_report_sections(
                 ),
             ),
             tables=(
-                TableBlock.from_frame(
-                    "data_quality",
-                    _quality_table(runs, selection),
-                    title="Runs and flags",
-                    wide=True,
+                summarised(
+                    TableBlock.from_frame(
+                        "data_quality",
+                        _quality_table(runs, selection),
+                        title="Runs and flags",
+                        wide=True,
+                    ),
+                    quality_summary,
                 ),
             ),
         )
@@ -488,11 +528,25 @@ def checks_section(
             ),
         ),
         tables=(
-            TableBlock.from_frame(
-                "observer", found.observer, title="Kalman observer per run", wide=True
+            summarised(
+                TableBlock.from_frame(
+                    "observer",
+                    found.observer,
+                    title="Kalman observer per run",
+                    wide=True,
+                    run_column="run",
+                ),
+                checks_summary,
             ),
-            TableBlock.from_frame(
-                "replay_open_loop", found.replay, title="Open-loop replay per run", wide=True
+            summarised(
+                TableBlock.from_frame(
+                    "replay_open_loop",
+                    found.replay,
+                    title="Open-loop replay per run",
+                    wide=True,
+                    run_column="run",
+                ),
+                checks_summary,
             ),
             TableBlock.from_frame(
                 "replay_closed_loop",
@@ -526,6 +580,7 @@ def report_from_runs(
     executor: Executor | None = None,
     welch: WelchSettings | None = None,
     progress: bool | None = None,
+    working_day_h: float = DEFAULT_WORKING_DAY_H,
 ) -> ReportPaths:
     """Select, analyse and write the campaign report (see :func:`build_report`).
 
@@ -556,6 +611,8 @@ def report_from_runs(
         segment for runs shorter than it).
     progress
         Show the stage in a progress bar on stderr; None: when stderr is a terminal.
+    working_day_h
+        Hours of driving per day behind the operator's daily exposure A(8) [h].
     """
     from fieldkit.core.progress import stage_progress
     from fieldkit.store import RunStore
@@ -591,19 +648,22 @@ def report_from_runs(
             simulation_tables=simulation_tables,
             simulation_figures=simulation_figures,
             welch=welch,
+            working_day_h=working_day_h,
         )
+        checked = None
         if checks:
             step("observer and replay checks")
-            sections.insert(
-                2,
-                checks_section(
-                    all_runs,
-                    sel,
-                    campaign_dir=campaign_dir,
-                    executor=executor,
-                    store=runs if isinstance(runs, RunStore) else None,
-                ),
+            checked = checks_section(
+                all_runs,
+                sel,
+                campaign_dir=campaign_dir,
+                executor=executor,
+                store=runs if isinstance(runs, RunStore) else None,
             )
+            sections.insert(2, checked)
+        panels = runs_section(all_runs, sel, field, checks=checked)
+        if panels is not None:
+            sections.append(panels)
         step("provenance")
         prov = collect_provenance(
             files=files,
@@ -613,6 +673,7 @@ def report_from_runs(
                 "selection criteria": c,
                 "field settings": s,
                 "PSD settings": welch or WelchSettings(),
+                "working day behind A(8) [h]": working_day_h,
                 **(parameters or {}),
             },
             seeds={"field statistics": s.seed, **(seeds or {})},

@@ -13,12 +13,13 @@ from __future__ import annotations
 import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TypedDict
 
 import numpy as np
 import pandas as pd
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
-from matplotlib.container import BarContainer
+from matplotlib.container import BarContainer, ErrorbarContainer
 from matplotlib.figure import Figure
 from matplotlib.layout_engine import ConstrainedLayoutEngine
 from numpy.typing import ArrayLike
@@ -57,6 +58,39 @@ _LETTERS = "abcdefghijklmnopqrstuvwxyz"
 
 def _panel_letter(ax: Axes, i: int) -> None:
     ax.set_title(f"({_LETTERS[i]})", loc="left", fontweight="bold")
+
+
+LEGEND_PT = 6.5
+"""Font size of legends [pt]: they sit above the axes, where space is short."""
+
+
+def _legend_above(ax: Axes, *, ncols: int, align: str = "left") -> float:
+    """Draw the axes' legend outside, just above the axes (never over the data); return its
+    height [pt] so that titles can be moved above it."""
+    _, labels = ax.get_legend_handles_labels()
+    if not labels:
+        return 0.0
+    ncols = max(1, min(ncols, len(labels)))
+    left = align == "left"
+    ax.legend(
+        loc="lower left" if left else "lower right",
+        bbox_to_anchor=(0.0 if left else 1.0, 1.0),
+        ncols=ncols,
+        fontsize=LEGEND_PT,
+        borderaxespad=0.2,
+        borderpad=0.2,
+        handlelength=1.6,
+        columnspacing=1.0,
+        labelspacing=0.3,
+    )
+    return _legend_height_pt(len(labels), ncols)
+
+
+def _legend_height_pt(n_entries: int, ncols: int) -> float:
+    """Height of a legend of :func:`_legend_above` [pt]: each row a text line plus the
+    label spacing, the border pad above and below."""
+    rows = -(-n_entries // max(ncols, 1))
+    return LEGEND_PT * (rows * 1.25 + (rows - 1) * 0.3 + 2 * 0.2 + 0.2)
 
 
 def _rms(x: np.ndarray) -> float:
@@ -109,8 +143,10 @@ def field_comparison(
         if missing:
             raise ReportError(f"Fig. 14: the {name!r} run lacks column(s) {missing}")
     with figure_style():
-        fig = Figure(figsize=(DOUBLE_COLUMN_IN, 1.9 * len(channels) + 0.3))
-        axes = fig.subplots(len(channels), len(cols), squeeze=False, sharex=True)
+        fig = Figure(figsize=(DOUBLE_COLUMN_IN, 1.55 * len(channels) + 0.45))
+        # one y scale per row (one channel), labelled once at the left: the labels of the
+        # right column ran into the left column's panels
+        axes = fig.subplots(len(channels), len(cols), squeeze=False, sharex=True, sharey="row")
         for r, ch in enumerate(channels):
             for c, name in enumerate(cols):
                 ax = axes[r][c]
@@ -131,10 +167,12 @@ def field_comparison(
                         linewidth=lw,
                         label=f"{st.label} (RMS {_rms(y):.3g})",
                     )
-                ax.set_ylabel(axis_label(ch.quantity, ch.unit))
+                if c == 0:
+                    ax.set_ylabel(axis_label(ch.quantity, ch.unit), fontsize=LEGEND_PT)
                 if r == len(channels) - 1:
                     ax.set_xlabel(axis_label("Time", "s"))
-                ax.legend(loc="upper right")
+                # above the panel, right of its letter: inside, it covered the curves
+                _legend_above(ax, ncols=2, align="right")
                 _panel_letter(ax, r * len(cols) + c)
     return fig
 
@@ -166,10 +204,17 @@ def psd_comparison(
     descriptions = sorted({s.describe() for per in spectra.values() for s in per.values()})
     with figure_style():
         n = len(spectra)
+        ncols = min(n, 3)  # the three body channels side by side
+        nrows = -(-n // ncols)
+        n_lines = max(len(per) for per in spectra.values())
+        legend_in = _legend_height_pt(n_lines, 1) / 72.0
         fig = Figure(
-            figsize=(SINGLE_COLUMN_IN * min(n, 2) * 0.95 + 0.2, 2.4 * ((n + 1) // 2) + 0.5)
+            figsize=(
+                DOUBLE_COLUMN_IN if n > 1 else SINGLE_COLUMN_IN * 1.4,
+                (2.0 + legend_in + 0.25) * nrows + 0.45,
+            )
         )
-        axes = fig.subplots((n + 1) // 2, min(n, 2), squeeze=False)
+        axes = fig.subplots(nrows, ncols, squeeze=False)
         flat = [ax for row in axes for ax in row]
         for i, (channel, per) in enumerate(spectra.items()):
             ax = flat[i]
@@ -186,12 +231,11 @@ def psd_comparison(
             ax.set_xlim(0.0, f_max_hz)
             ax.set_ylim(bottom=0.0)
             ax.set_xlabel(axis_label("Frequency", "Hz"))
-            # the quantity as the panel's title, the axis label short: long PSD labels ran
-            # into the neighbouring panel
-            ax.set_title(names.get(channel, channel), fontsize="small")
             ax.set_ylabel(axis_label("PSD", unit))
-            ax.legend(loc="upper right", fontsize="x-small")
-            _panel_letter(ax, i)
+            # the legend above the axes, the panel's titles above the legend; the quantity as
+            # the title keeps the axis label short (long PSD labels ran into the next panel)
+            pad = _legend_above(ax, ncols=1) + 3.0
+            ax.set_title(names.get(channel, channel), fontsize="small", pad=pad)
         for ax in flat[n:]:
             ax.set_visible(False)
         lines = [ln for d in descriptions for ln in textwrap.wrap(d, 120)]
@@ -209,6 +253,10 @@ def attenuation_bars(
     reference_pct: pd.DataFrame | None = None,
     ylabel: str = "Attenuation rate",
     reference_label: str = "paper",
+    ci_low: pd.DataFrame | None = None,
+    ci_high: pd.DataFrame | None = None,
+    ci_centre: pd.DataFrame | None = None,
+    ci_label: str = "95 % CI",
 ) -> Figure:
     """Fig. 11: attenuation (improvement) rate per metric and controller, as grouped bars.
 
@@ -223,20 +271,44 @@ def attenuation_bars(
         Axis quantity (unit is %).
     reference_label
         Legend text of the reference markers.
+    ci_low, ci_high
+        Confidence interval bounds [%] in the same layout (both or neither): drawn as
+        error bars; NaN cells get none.
+    ci_centre
+        Where the interval belongs [%] (same layout; e.g. the all-runs mean when the bars
+        are the best-matched runs): drawn as a filled marker with the error bar beside
+        the bar; None: the error bars sit on the bars.
+    ci_label
+        Legend text of the error bars.
 
-    Bars are labelled with their values [%].
+    Bars are labelled with their values [%], above the bar, its error bar and its marker.
     """
     if improvement_pct.empty:
         raise ReportError("attenuation bars: the improvement table is empty")
+    if (ci_low is None) != (ci_high is None):
+        raise ReportError("attenuation bars: give both ci_low and ci_high, or neither")
     metrics = list(improvement_pct.index)
     ctrls = list(improvement_pct.columns)
+
+    def layout(df: pd.DataFrame | None, what: str, ctrl: object) -> np.ndarray | None:
+        if df is None:
+            return None
+        if ctrl not in df.columns:
+            return np.full(len(metrics), np.nan)
+        missing = [m for m in metrics if m not in df.index]
+        if missing:
+            raise ReportError(f"attenuation bars: {what} has no row(s) {missing}")
+        return df.reindex(metrics)[ctrl].to_numpy(dtype=float)
+
     width = 0.8 / len(ctrls)
     x = np.arange(len(metrics), dtype=float)
     with figure_style():
-        fig = Figure(figsize=(SINGLE_COLUMN_IN * 1.4, 2.6))
+        fig = Figure(figsize=(SINGLE_COLUMN_IN * 1.4, 2.8))
         ax = fig.subplots()
-        handles: list[Artist | BarContainer] = []
+        handles: list[Artist | BarContainer | ErrorbarContainer] = []
         ref_handle: Artist | None = None
+        ci_handle: ErrorbarContainer | None = None
+        has_centre = ci_centre is not None
         for j, ctrl in enumerate(ctrls):
             st = controller_style(str(ctrl))
             pos = x - 0.4 + width * (j + 0.5)
@@ -252,14 +324,13 @@ def attenuation_bars(
                 label=st.label,
             )
             handles.append(bars)
-            # vertical value labels: side by side they overlapped when two bars were close
-            ax.bar_label(
-                bars, labels=[f"{v:.1f}" for v in vals], fontsize=6.0, padding=2, rotation=90
-            )
-            if reference_pct is not None and ctrl in reference_pct.columns:
-                ref = reference_pct.reindex(metrics)[ctrl].to_numpy(dtype=float)
+            top = vals.copy()
+            bottom = vals.copy()
+            ref = layout(reference_pct, "reference_pct", ctrl)
+            ref_x = pos - width * 0.22 if has_centre else pos
+            if ref is not None and reference_pct is not None and ctrl in reference_pct.columns:
                 (ref_handle,) = ax.plot(
-                    pos,
+                    ref_x,
                     ref,
                     linestyle="none",
                     marker="o",
@@ -268,18 +339,120 @@ def attenuation_bars(
                     markersize=4,
                     label=reference_label,
                 )
+                top, bottom = np.fmax(top, ref), np.fmin(bottom, ref)
+            lo = layout(ci_low, "ci_low", ctrl)
+            hi = layout(ci_high, "ci_high", ctrl)
+            if lo is not None and hi is not None:
+                centre = layout(ci_centre, "ci_centre", ctrl) if has_centre else vals
+                assert centre is not None
+                ok = np.isfinite(lo) & np.isfinite(hi) & np.isfinite(centre)
+                if ok.any():
+                    cx = (pos + width * 0.22) if has_centre else pos
+                    err = np.vstack([centre - lo, hi - centre])[:, ok]
+                    if np.any(err < -1e-9):
+                        raise ReportError(
+                            f"attenuation bars: {ctrl!r} has an interval that does not "
+                            "contain its centre (ci_low > value or ci_high < value)"
+                        )
+                    cont = ax.errorbar(
+                        cx[ok],
+                        centre[ok],
+                        yerr=np.clip(err, 0.0, None),
+                        fmt="D" if has_centre else "none",
+                        markersize=2.8,
+                        color="black",
+                        ecolor="black",
+                        elinewidth=0.8,
+                        capsize=2.0,
+                        label=ci_label,
+                    )
+                    ci_handle = cont
+                    top = np.where(ok, np.fmax(top, hi), top)
+                    bottom = np.where(ok, np.fmin(bottom, lo), bottom)
+            # vertical value labels above everything drawn at the bar: side by side they
+            # overlapped when two bars were close
+            for px, v, t, b in zip(pos, vals, top, bottom, strict=True):
+                if not np.isfinite(v):
+                    continue
+                up = v >= 0
+                ax.annotate(
+                    f"{v:.1f}",
+                    (px, t if up else b),
+                    xytext=(0, 2 if up else -2),
+                    textcoords="offset points",
+                    ha="center",
+                    va="bottom" if up else "top",
+                    rotation=90,
+                    fontsize=6.0,
+                )
         ax.axhline(0.0, color="black", linewidth=0.6)
         ax.set_xticks(x, [str(m) for m in metrics])
         ax.set_ylabel(axis_label(ylabel, "%"))
         ax.grid(axis="x", visible=False)
         if ref_handle is not None:
             handles.append(ref_handle)
-        ax.margins(y=0.15)  # room for the vertical labels
-        # above the axes, one row: inside, the legend covered bars
+        if ci_handle is not None:
+            handles.append(ci_handle)
+        ax.margins(y=0.18)  # room for the vertical labels
+        # above the axes: inside, the legend covered bars
         fig.legend(
-            handles=handles, loc="outside upper center", ncols=len(handles), fontsize="x-small"
+            handles=handles,
+            loc="outside upper center",
+            ncols=min(len(handles), 3),
+            fontsize=LEGEND_PT,
         )
     return fig
+
+
+class IntervalArgs(TypedDict):
+    """The interval arguments of :func:`attenuation_bars`."""
+
+    ci_low: pd.DataFrame
+    ci_high: pd.DataFrame
+    ci_centre: pd.DataFrame
+    ci_label: str
+
+
+def improvement_intervals(
+    statistics: pd.DataFrame,
+    metric_labels: Mapping[str, str],
+    controllers: Sequence[str],
+    *,
+    label: str = "all runs: mean, 95 % CI",
+) -> IntervalArgs:
+    """The all-runs improvement and its confidence interval [%] in
+    :func:`attenuation_bars`' layout, as its ``ci_low``, ``ci_high``, ``ci_centre`` and
+    ``ci_label`` arguments.
+
+    Parameters
+    ----------
+    statistics
+        :meth:`fieldkit.analysis.field.FieldResults.statistics` (columns ``metric``,
+        ``controller``, ``improvement_pct``, ``improvement_ci_low_pct``,
+        ``improvement_ci_high_pct``).
+    metric_labels
+        Metric key -> row label of the bars' frame.
+    controllers
+        Columns of the bars' frame.
+    label
+        Legend text.
+    """
+    cols = ["improvement_pct", "improvement_ci_low_pct", "improvement_ci_high_pct"]
+    out: dict[str, pd.DataFrame] = {}
+    for name, col in zip(("ci_centre", "ci_low", "ci_high"), cols, strict=True):
+        frame = pd.DataFrame(np.nan, index=list(metric_labels.values()), columns=list(controllers))
+        if not statistics.empty:
+            missing = [c for c in ("metric", "controller", col) if c not in statistics.columns]
+            if missing:
+                raise ReportError(f"improvement intervals: statistics lack column(s) {missing}")
+            for rec in statistics.itertuples(index=False):
+                m, c = str(rec.metric), str(rec.controller)
+                if m in metric_labels and c in frame.columns:
+                    frame.loc[metric_labels[m], c] = float(getattr(rec, col))
+        out[name] = frame
+    return IntervalArgs(
+        ci_low=out["ci_low"], ci_high=out["ci_high"], ci_centre=out["ci_centre"], ci_label=label
+    )
 
 
 def training_curves(
@@ -339,8 +512,8 @@ def training_curves(
         ax.set_yscale("log")
         band = f"band: {band_pct[0]:g}-{band_pct[1]:g} percentile over seeds"
         ref = "; dotted: paper's final values" if reference_final_pct else ""
-        ax.set_title(band + ref, fontsize="small")
-        ax.legend(loc="upper right")
+        pad = _legend_above(ax, ncols=2) + 3.0
+        ax.set_title(band + ref, fontsize="small", pad=pad)
     return fig
 
 
@@ -394,8 +567,8 @@ def observer_tracking(
             text = f"Er = {er:.2f} % (Eq. 9)"
             if reference_er_pct and quantity in reference_er_pct:
                 text += f"; paper {reference_er_pct[quantity]:.2f} %"
+            pad = _legend_above(ax, ncols=2) + 3.0
             ax.set_title(text, loc="right", fontsize="small")
-            ax.legend(loc="upper left")
-            _panel_letter(ax, i)
+            ax.set_title(f"({_LETTERS[i]})", loc="left", fontweight="bold", pad=pad)
         axes[-1][0].set_xlabel(axis_label("Time", "s"))
     return fig

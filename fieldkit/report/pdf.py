@@ -1,13 +1,15 @@
-"""The report as PDF, with the same content as the HTML.
+"""The report as PDF: the printed edition of the report's sections.
 
-:func:`write_pdf` renders the report's HTML with WeasyPrint (A4, the template's print
-style sheet, figures from their embedded PNGs). WeasyPrint is given a URL fetcher that
-allows only ``data:`` URLs, so rendering never touches the network or the file system.
+:func:`write_pdf` renders the sections' print HTML (:mod:`fieldkit.report.printing`:
+A4, per-run tables summarised, wide tables on landscape pages or split, figures at print
+size) with WeasyPrint, through a URL fetcher that allows only ``data:`` URLs, so rendering
+never touches the network or the file system.
 
 Where WeasyPrint is not installed (it needs the system's Pango), the same sections are
-drawn with matplotlib's ``PdfPages`` instead: headings, paragraphs, each table in its text
-form and each figure on its own page. The engine used is returned and shown in the report
-paths, so nobody mistakes one for the other.
+drawn with matplotlib's ``PdfPages`` instead: headings, paragraphs, each table's print
+frame in text form (split into column groups that fit the page) and each figure on its own
+page. The engine used is returned and shown in the report paths, so nobody mistakes one for
+the other.
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ from typing import Any
 
 from fieldkit.core.atomic import atomic_write_bytes
 from fieldkit.core.errors import ReportError
-from fieldkit.report.html import Section
+from fieldkit.report.html import Section, TableBlock
+from fieldkit.report.printing import format_cell, plan_columns, printable_frame, render_print_html
 
 ENGINES = ("weasyprint", "matplotlib")
 """PDF engines, in order of preference."""
@@ -43,6 +46,23 @@ def _pdf_weasyprint(html: str) -> bytes:
     doc = weasyprint.HTML(string=html, url_fetcher=fetcher, base_url=None)
     out: Any = doc.write_pdf()
     return bytes(out)
+
+
+_MONO_CHARS = 150
+"""Characters of a fallback text line (6 pt monospace across A4 less margins)."""
+
+
+def _text_parts(t: TableBlock) -> list[str]:
+    """A table's print frame as text, split into column groups of at most
+    :data:`_MONO_CHARS` characters, each repeating the key columns."""
+    df = printable_frame(t.print_frame if t.print_frame is not None else t.frame)
+    if df.empty:
+        return [df.to_string(index=False)]
+    cells = df.map(format_cell)
+    widths = {c: float(max(len(c), *(len(v) for v in cells[c])) + 2) for c in cells.columns}
+    keys = [k for k in t.key_columns if k in widths] or list(cells.columns[:1])
+    plan = plan_columns(widths, key_columns=keys, portrait_pt=_MONO_CHARS, landscape_pt=_MONO_CHARS)
+    return [cells[list(p)].to_string(index=False) for p in plan.parts]
 
 
 def _pdf_matplotlib(sections: Sequence[Section], title: str) -> bytes:
@@ -69,18 +89,22 @@ def _pdf_matplotlib(sections: Sequence[Section], title: str) -> bytes:
             pdf.savefig(fig)
 
         lines: list[tuple[str, str]] = [("h1", title)]
-        for i, s in enumerate(sections, 1):
+        for i, s in enumerate((s for s in sections if not s.html_only), 1):
             lines.append(("h2", f"{i}. {s.title}"))
-            for p in (*s.paragraphs, *(f"- {b}" for b in s.bullets)):
+            for p in (*s.lead, *s.paragraphs, *(f"- {b}" for b in s.bullets)):
                 lines += [("p", w) for w in textwrap.wrap(p, 110)] + [("p", "")]
             for t in s.tables:
-                lines.append(("p", t.title))
-                lines += [
-                    ("mono", row[:180]) for row in (t.text or t.frame.to_string()).splitlines()
-                ]
+                lines.append(("p", t.title + (" (summary)" if t.print_frame is not None else "")))
+                for part in _text_parts(t):
+                    lines += [("mono", row) for row in part.splitlines()] + [("p", "")]
+                if t.print_note:
+                    lines += [("p", w) for w in textwrap.wrap(t.print_note, 110)]
+                lines.append(("p", f"CSV: tables/{t.name}.csv"))
                 lines.append(("p", ""))
         text_page(lines)
         for s in sections:
+            if s.html_only:
+                continue
             for f in s.figures:
                 fig = Figure(figsize=a4)
                 ax = fig.add_axes((0.05, 0.12, 0.9, 0.8))
@@ -99,6 +123,7 @@ def write_pdf(
     sections: Sequence[Section],
     title: str,
     engine: str | None = None,
+    subtitle: str = "",
 ) -> str:
     """Write the report PDF atomically; return the engine used.
 
@@ -107,11 +132,12 @@ def write_pdf(
     path
         Output file.
     html
-        The rendered report (:func:`fieldkit.report.html.render_html`), used by WeasyPrint.
+        The interactive report (:func:`fieldkit.report.html.render_html`); the PDF is
+        rendered from ``sections`` instead (its own print layout), so this is not read.
     sections
-        The same sections (all of them, provenance included), used by the fallback.
-    title
-        Report title (fallback).
+        Every section in order, provenance included (``html_only`` ones are left out).
+    title, subtitle
+        Report heading.
     engine
         ``"weasyprint"``, ``"matplotlib"`` or None (WeasyPrint when available).
     """
@@ -121,7 +147,10 @@ def write_pdf(
 
         raise unknown_name("PDF engine", chosen, list(ENGINES))
     try:
-        data = _pdf_weasyprint(html) if chosen == "weasyprint" else _pdf_matplotlib(sections, title)
+        if chosen == "weasyprint":
+            data = _pdf_weasyprint(render_print_html(sections, title=title, subtitle=subtitle))
+        else:
+            data = _pdf_matplotlib(sections, title)
     except ImportError as err:
         raise ReportError(
             f"PDF engine {chosen!r} is not usable: {err}; install weasyprint or use "

@@ -1,7 +1,9 @@
 """Figure style for print-readable, reproducible figures.
 
-* Sizes for print: a single column is 3.5 in (89 mm) wide, a full page 7.2 in (183 mm); text
-  is 8-9 pt at that size, lines 1.1 pt, so a figure stays readable when printed as it is.
+* Sizes for print: a full-width figure is the PDF's text width, 6.9 in (175 mm: A4 less
+  17.4 mm margins, :mod:`fieldkit.report.printing`), a single column 3.5 in (89 mm); text is
+  7.5-9 pt at that size, lines 1.1 pt, so a figure printed at its own size stays readable.
+* Legends sit outside the axes (above them), never over the data.
 * One colour, line style and label per controller (Okabe-Ito palette, safe for colour-blind
   readers; the line styles keep the curves apart in greyscale print).
 * Axes are labelled ``Quantity [unit]`` by :func:`fieldkit.core.units.axis_label`.
@@ -26,10 +28,12 @@ from fieldkit.core.errors import ReportError, unknown_name
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+TEXT_WIDTH_IN = 6.9
+"""Text width of the printed report [in] (175 mm on A4; the page margins follow from it)."""
 SINGLE_COLUMN_IN = 3.5
 """Width of a single-column figure [in] (89 mm)."""
-DOUBLE_COLUMN_IN = 7.2
-"""Width of a full-width figure [in] (183 mm)."""
+DOUBLE_COLUMN_IN = TEXT_WIDTH_IN
+"""Width of a full-width figure [in]: the printed text width."""
 DPI = 200
 """Resolution of PNG output [dots per inch]."""
 

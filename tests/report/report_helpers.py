@@ -15,6 +15,7 @@ from fieldkit.core.run import Run
 from fieldkit.report.build import ReportPaths, build_report, field_report_sections
 from fieldkit.report.html import FigureBlock, Section
 from fieldkit.report.provenance import Provenance, collect_provenance
+from fieldkit.report.runs import runs_section
 from tests.analysis.selection_helpers import make_run, road_responses, synthetic_runs
 
 SCRIPT = '<script>alert("pwned")</script>'
@@ -69,6 +70,8 @@ def build_test_report(out: Path) -> Built:
     sections = field_report_sections(
         runs, sel, field, simulation_tables=[table4], simulation_figures=[sim_fig]
     )
+    panels = runs_section(runs, sel, field)
+    sections += [panels] if panels is not None else []
     prov = collect_provenance(
         runs=runs,
         parameters={"field settings": field.settings},

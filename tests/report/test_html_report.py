@@ -18,11 +18,11 @@ import pytest
 from fieldkit._version import __version__
 from fieldkit.core.errors import ReportError
 from fieldkit.report.build import build_report
-from fieldkit.report.html import Section, TableBlock, render_html
+from fieldkit.report.html import Section, TableBlock, plotly_js, render_html
 from fieldkit.report.provenance import collect_provenance
 from tests.report.report_helpers import Built
 
-SECTION_KEYS = ["summary", "field", "simulation", "comfort", "quality", "provenance"]
+SECTION_KEYS = ["summary", "field", "simulation", "comfort", "quality", "runs", "provenance"]
 
 
 def test_files_written(built: Built) -> None:
@@ -39,7 +39,9 @@ def test_files_written(built: Built) -> None:
 
 
 def test_no_external_references(built: Built) -> None:
-    html = built.html
+    bundle = plotly_js()
+    assert built.html.count(bundle) == 1  # Plotly.js inlined once (the browser test: no request)
+    html = built.html.replace(bundle, "")
     assert "http://" not in html
     assert "https://" not in html
     refs = re.findall(r"""(?:src|href)\s*=\s*["']([^"']*)["']""", html)
@@ -52,15 +54,31 @@ def test_no_external_references(built: Built) -> None:
 
 
 def test_figures_embedded_as_png(built: Built) -> None:
-    srcs = re.findall(r'<img src="data:image/png;base64,([A-Za-z0-9+/=]+)"', built.html)
-    assert len(srcs) == 4  # Fig. 14, PSD, attenuation, the simulation figure
+    srcs = re.findall(
+        r'<img (?:class="static" )?src="data:image/png;base64,([A-Za-z0-9+/=]+)"', built.html
+    )
+    figures = [f for s in built.sections for f in s.figures]
+    assert {"fig14", "psd", "attenuation", "fig8"} <= {f.name for f in figures}
+    assert len(srcs) == len(figures)  # every figure keeps its PNG (print, no script)
     for s in srcs:
         assert base64.b64decode(s).startswith(b"\x89PNG\r\n\x1a\n")
+    charted = {f.name for f in figures if f.chart is not None}
+    assert {"fig14", "psd", "attenuation"} <= charted
+    for name in charted:
+        assert f'<div class="chart" id="chart-{name}" data-chart="chart-data-' in built.html
 
 
 def test_recording_strings_are_escaped(built: Built) -> None:
     html = built.html
-    assert "<script" not in html.lower()
+    # the only scripts: chart data (JSON), the Plotly bundle and the report's own script
+    tags = re.findall(r"<script\b[^>]*>", html, flags=re.I)
+    assert tags.count("<script>") == 2
+    assert all(
+        re.fullmatch(r'<script type="application/json" id="chart-data-\d+">', t)
+        for t in tags
+        if t != "<script>"
+    )
+    assert "<script>alert(" not in html
     assert "&lt;script&gt;alert(" in html
     assert "<b>1.2</b>" not in html
     assert "&lt;b&gt;1.2&lt;/b&gt;" in html
@@ -68,10 +86,13 @@ def test_recording_strings_are_escaped(built: Built) -> None:
 
 def test_sections_in_order_answer_first(built: Built) -> None:
     ids = re.findall(r'<section id="([a-z]+)"', built.html)
-    assert ids == SECTION_KEYS
+    assert ids == [s.key for s in built.sections] + ["provenance"]
+    assert set(SECTION_KEYS) <= set(ids)
+    assert ids[0] == "summary"
     summary = built.html.split('<section id="summary"', 1)[1].split("</section>", 1)[0]
-    assert "AFSA-BP&amp;T-S against Passive suspension, mean RMS improvement" in summary
-    assert "95% CI" in summary
+    assert "AFSA-BP&amp;T-S lowers sprung-mass RMS by" in summary  # the verdict line
+    assert "95 % CI" in summary
+    assert "permutation p" in summary  # every p names its test
     assert "direction agrees" in summary  # field vs the given Table 4
 
 

@@ -1,7 +1,9 @@
-"""The PDF report: written, same content as the HTML, every page renders (poppler)."""
+"""The PDF report: written, the sections' content in print form, every page renders
+(poppler); the matplotlib fallback. The print layout itself: ``test_pdf_layout.py``."""
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import subprocess
 from pathlib import Path
@@ -83,11 +85,14 @@ def test_pdf_holds_the_same_content(built: Built) -> None:
         "Table 6 - field test",
     ):
         assert heading in text
-    # the metadata column is JSON, so the quotes arrive as \"; shown as text, not run
-    assert '<script>alert(\\"pwned\\")</script>' in text
-    assert "<b>1.2</b> & co" in text
     rms = built.field.table6().values["passive"]["body_acc"]
     assert f"{rms:.3f}" in text
+    # per-run tables print as summaries, each saying where the full table is
+    flat = " ".join(text.split())
+    assert "Runs and flags (summary)" in flat
+    assert "Flags by severity and code" in flat
+    assert "Per-run metrics (valid runs) (summary)" in flat
+    assert f"CSV: tables/data_quality.csv ({len(built.runs)} rows)" in flat
 
 
 @needs_poppler
@@ -95,14 +100,28 @@ def test_matplotlib_fallback_renders(tmp_path: Path) -> None:
     fig = Figure(figsize=(4, 3))
     fig.subplots().plot([0, 1, 2], [0, 1, 0])
     prov = collect_provenance(command=["x"])
+    wide = pd.DataFrame(
+        {"key": ["a", "b"], **{f"column_{i:02d}_value": [1.5, 2.5] for i in range(20)}}
+    )
+    per_run = TableBlock.from_frame("runs", pd.DataFrame({"x": range(50)}), title="R")
+    per_run = dataclasses.replace(
+        per_run, print_frame=pd.DataFrame({"n": [50]}), print_note="the runs: tables/runs.csv"
+    )
     sections = [
         Section(
             "summary",
             "Summary",
             paragraphs=("An answer. " * 40,),
-            tables=(TableBlock.from_frame("t", pd.DataFrame({"a": [1.0, 2.0]}), title="T"),),
+            tables=(
+                TableBlock.from_frame("t", pd.DataFrame({"a": [1.0, 2.0]}), title="T"),
+                dataclasses.replace(
+                    TableBlock.from_frame("w", wide, title="W"), key_columns=("key",)
+                ),
+                per_run,
+            ),
             figures=(FigureBlock.from_figure("f", fig, title="F", caption="c"),),
         ),
+        Section("panels", "Run panels", paragraphs=("only in the HTML",), html_only=True),
         provenance_section(prov),
     ]
     out = tmp_path / "r.pdf"
@@ -112,5 +131,15 @@ def test_matplotlib_fallback_renders(tmp_path: Path) -> None:
     assert _pages(out) == 2  # the text page, the figure page
     for p in _render_all(out, tmp_path):
         _assert_not_blank(p)
+    text = subprocess.run(
+        ["pdftotext", "-layout", str(out), "-"], capture_output=True, text=True, check=True
+    ).stdout
+    flat = " ".join(text.split())
+    # no column cut: the wide table in column groups, each with the key column
+    assert all(f"column_{i:02d}_value" in flat for i in range(20))
+    assert flat.count(" key ") >= 2
+    assert "R (summary)" in flat
+    assert "the runs: tables/runs.csv" in flat
+    assert "Run panels" not in flat
     with pytest.raises(FieldkitError, match=r"PDF engine"):
         write_pdf(out, html="", sections=sections, title="t", engine="latex")
