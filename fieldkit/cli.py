@@ -613,6 +613,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
             campaign_dir=source if (source / "manifest.json").exists() else None,
             executor=ex,
             welch=_welch_settings(args.psd_segment),
+            working_day_h=args.working_day,
         )
     print(f"wrote {paths.html}, {paths.pdf} ({paths.pdf_engine}) and {len(paths.tables)} tables")
     return EXIT_FAILED if n_failed else EXIT_OK  # the batch line above lists the failures
@@ -652,8 +653,91 @@ def _add_report(sub: _Commands) -> None:
         "must be at least S long); default: 10 s, or for a run shorter than that the "
         "largest power-of-two segment that averages 4 segments, stated on the plot",
     )
+    p.add_argument(
+        "--working-day",
+        type=_positive(float),
+        default=8.0,
+        metavar="HOURS",
+        help="hours of driving per day behind the operator's daily exposure A(8) [h]",
+    )
     _add_executor_options(p)
     p.set_defaults(handler=_cmd_report, outputs=(("out", "dir", "--out"),))
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from fieldkit.analysis.field import AXIS_NAMES, CONTROLLER_LABELS
+    from fieldkit.analysis.planning import PlanSettings, format_plan, plan_campaign
+    from fieldkit.analysis.selection import select_best_runs
+    from fieldkit.store import RunStore
+    from fieldkit.store.runstore import runs_from_store
+
+    root = Path(args.store)
+    if not (root / "catalog.sqlite").is_file():
+        raise ParameterError(f"plan: {root} is not a run store (no catalog.sqlite)")
+    settings = PlanSettings(
+        half_width_pct=args.half_width,
+        difference_pct=args.difference,
+        power=args.power,
+        alpha=args.alpha,
+    )
+    store = RunStore(root)
+    runs = runs_from_store(store, args.campaign)
+    if not runs:
+        known = sorted({m.campaign for m in store.runs()})
+        if args.campaign is not None:
+            raise ParameterError(
+                f"plan: store {root} holds no campaign {args.campaign!r}; campaigns: {known}"
+            )
+        raise ParameterError(f"plan: store {root} holds no runs; ingest a campaign first")
+    selection = select_best_runs(runs)
+    plan = plan_campaign(runs, selection, settings=settings)
+    print(format_plan(plan, labels=CONTROLLER_LABELS, metric_labels=AXIS_NAMES))
+    return EXIT_OK
+
+
+def _probability(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from err
+    if not 0.0 < value < 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be between 0 and 1")
+    return value
+
+
+def _add_plan(sub: _Commands) -> None:
+    p = sub.add_parser(
+        "plan",
+        help="runs per controller the next trial needs, from a store's observed spread",
+        description="From the RMS spread of each controller's valid runs (the selection's "
+        "candidates), print per controller and axis the runs per controller needed for a 95 % "
+        "CI of the improvement rate of +-HALF_WIDTH points (delta method, t quantile) and "
+        "for POWER to detect a difference of DIFFERENCE points of improvement (two-sided "
+        "two-sample t-test at ALPHA). Formulas: docs/analysis.md.",
+    )
+    p.add_argument("store", metavar="STORE", help="run store (a folder with catalog.sqlite)")
+    p.add_argument(
+        "--campaign", default=None, help="only this campaign of the store (default: all)"
+    )
+    p.add_argument(
+        "--half-width",
+        type=_positive(float),
+        default=2.0,
+        metavar="POINTS",
+        help="target half-width of the improvement rate's 95 %% CI [points of %%]",
+    )
+    p.add_argument(
+        "--difference",
+        type=_positive(float),
+        default=5.0,
+        metavar="POINTS",
+        help="difference of improvement rate to detect [points of %%]",
+    )
+    p.add_argument("--power", type=_probability, default=0.8, help="power of the test [-]")
+    p.add_argument(
+        "--alpha", type=_probability, default=0.05, help="significance level of the test [-]"
+    )
+    p.set_defaults(handler=_cmd_plan)
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
@@ -678,9 +762,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
         print(limits_report(args.actuator))
         return 0
     if args.study_command == "fig5":
-        from fieldkit.studies.fig5 import fig5_study
+        from fieldkit.studies.fig5 import fig5_lines, fig5_table
 
-        print(fig5_study(args.seed, steady_state=True).to_pandas().to_string())
+        compare = "linear" if args.observer == "nonlinear" else "nonlinear"
+        f5 = fig5_table(args.seeds, observer=args.observer, compare=compare)
+        print("\n".join(fig5_lines(f5)))
         return 0
     from fieldkit.studies.tables import comparison_study
 
@@ -735,10 +821,17 @@ def _add_study(sub: _Commands) -> None:
         t.set_defaults(handler=_cmd_study, outputs=(("out", "file", "--out"),))
     f5 = ssub.add_parser(
         "fig5",
-        help="Kalman observer tracking index Er (Fig. 5)",
-        description="Er of Eq. (9) on the class D road beside the paper's.",
+        help="observer tracking index Er (Fig. 5), nonlinear and linear observers",
+        description="Er of Eq. (9) per estimated quantity on the class D road at 20 km/h, "
+        "passive and under the valve with AFSA-BP&T-S, beside the paper's.",
     )
-    f5.add_argument("--seed", type=int, default=0, help="road seed")
+    f5.add_argument("--seeds", type=_positive(int), default=1, help="road seeds 0..N-1")
+    f5.add_argument(
+        "--observer",
+        choices=("nonlinear", "linear"),
+        default="nonlinear",
+        help="observer whose Er leads each line (the other is printed beside it)",
+    )
     f5.set_defaults(handler=_cmd_study)
     f8 = ssub.add_parser(
         "fig8",
@@ -944,6 +1037,7 @@ _ADDERS: list[Callable[[_Commands], None]] = [
     _add_study,
     _add_info,
     _add_export,
+    _add_plan,
 ]
 
 

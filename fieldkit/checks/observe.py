@@ -22,6 +22,12 @@ import numpy as np
 import pandas as pd
 
 from fieldkit.control.observer import KalmanObserver, KalmanTuning, plant_model
+from fieldkit.control.observer_nonlinear import (
+    NonlinearObserver,
+    NonlinearTuning,
+    SensorBias,
+    SensorFilter,
+)
 from fieldkit.control.observer_result import OUTPUT_NAMES, ObserverResult
 from fieldkit.core import signals as sig
 from fieldkit.core.errors import AnalysisError, ParameterError
@@ -50,7 +56,15 @@ Y_CHANNELS: Mapping[int, str] = {
 """Run channel for every slot of the measurement vector ``y`` (:mod:`fieldkit.core.signals`)."""
 
 FILTERS = ("steady-state", "filterpy")
-"""Filter kinds of :func:`observe_run`."""
+"""Filter kinds of the linear observer in :func:`observe_run`."""
+OBSERVERS = ("linear", "nonlinear", "auto")
+"""Observers of :func:`observe_run`: the linear Kalman filter, the extended one of
+:mod:`fieldkit.control.observer_nonlinear`, or the best the run's sensors support
+(:func:`choose_observer`)."""
+_RAW_GROUP = {"acc": "corner_acc", "disp": "defl", "press": "pressure"}
+"""Raw DAQ channel prefix -> observer sensor group (for quality flags on raw channels)."""
+_NONLINEAR_GROUPS = ("corner_acc", "gyro", "defl", "pressure")
+"""Sensor groups the nonlinear observer reads from a recorded run."""
 
 
 def channel_array(run: Run, name: str, *, gaps: str = "error") -> np.ndarray:
@@ -219,6 +233,210 @@ def truth_outputs(
     return out
 
 
+def flagged_groups(run: Run) -> set[str]:
+    """Observer sensor groups with an error quality flag on one of their channels (raw DAQ
+    names ``acc_*``, ``disp_*``, ``press_*``, derived ``corner_acc_*``, ``defl_*``,
+    ``pressure_*``, the IMU's ``pitch_rate`` / ``roll_rate`` / ``/imu``, the DAQ's topic
+    ``/daq/...`` for all its strut sensors). Warnings, such as
+    a few saturated samples, leave the group in: the nonlinear observer skips the clipped
+    readings."""
+    out: set[str] = set()
+    for flag in run.quality:
+        if flag.severity != "error":
+            continue
+        ch = flag.channel
+        stem = ch.rsplit("_", 1)[0] if "_" in ch else ch
+        if stem in _RAW_GROUP:
+            out.add(_RAW_GROUP[stem])
+        for group, chans in SENSOR_CHANNELS.items():
+            if any(ch == name for _, name in chans):
+                out.add(group)
+        if ch.startswith("pressure_"):
+            out.add("pressure")
+        if ch.startswith("/imu"):
+            out.add("gyro")
+        if ch.startswith("/daq"):  # a DAQ-wide error (dropout): every analog strut sensor
+            out.update(("corner_acc", "defl", "pressure"))
+    return out
+
+
+def _has(run: Run, group: str) -> bool:
+    if group == "pressure":
+        return all(f"pressure_{c}" in run.data.columns for c in CORNERS)
+    return all(name in run.data.columns for _, name in SENSOR_CHANNELS[group])
+
+
+def choose_observer(run: Run) -> tuple[str, tuple[str, ...], str]:
+    """The best observer ``run``'s sensors support: ``(observer, sensor groups, reason)``.
+
+    The nonlinear observer needs the chamber pressures (the strut force it checks its
+    Eq. (1) model against) and at least one motion sensor group; without them the linear
+    filter on the corner accelerometers and gyros is the better one (its docstring: the
+    deflections alone make the linear estimate worse). Missing channels and groups with an
+    error flag (:func:`flagged_groups`) are left out.
+    """
+    bad = flagged_groups(run)
+    usable = [g for g in _NONLINEAR_GROUPS if _has(run, g) and g not in bad]
+    left = sorted(set(_NONLINEAR_GROUPS) - set(usable))
+    why = f"without {', '.join(left)} (missing or flagged)" if left else "all strut sensors"
+    if "pressure" in usable and len(usable) > 1:
+        return "nonlinear", tuple(usable), why
+    linear: tuple[str, ...] = tuple(g for g in ("corner_acc", "gyro") if g in usable)
+    if not linear:
+        linear = tuple(g for g in ("defl",) if g in usable)
+    if not linear:
+        raise AnalysisError(
+            f"run {run.meta.run_id!r}: no usable observer sensor (corner accelerometers, "
+            "gyros, deflections, pressures all missing or flagged); re-ingest or drop the run"
+        )
+    return "linear", linear, why
+
+
+def _noise_std(sensor: Any, fs_hz: float) -> float:
+    """Per-sample noise [SI] of an analog sensor after its own low-pass: density times the
+    square root of the filter's noise bandwidth (pi/2 fc first order, 1.11 fc second)."""
+    enbw = (np.pi / 2.0 if sensor.filter_order == 1 else 1.11) * sensor.bandwidth_hz
+    return float(sensor.noise_density * np.sqrt(min(enbw, 0.5 * fs_hz)))
+
+
+def _lag(group: str, bandwidth_hz: float, order: int) -> SensorFilter:
+    """A strut sensor's low-pass as the observer carries it: first order as it is; second-order
+    Butterworth as the first-order lag of the same low-frequency group delay
+    ``sqrt(2) / w_c`` (one state per channel instead of two; phase equal to first order in
+    ``f / f_c``: 0.3 deg apart at 15 Hz for the 100 Hz accelerometers, but 2 deg for the
+    50 Hz gyros, which keep their second-order filter)."""
+    if order == 1:
+        return SensorFilter(group, bandwidth_hz, 1)
+    return SensorFilter(group, bandwidth_hz / np.sqrt(2.0), 1)
+
+
+def sensor_models(
+    sensors: tuple[str, ...] = _NONLINEAR_GROUPS,
+) -> tuple[tuple[SensorFilter, ...], tuple[SensorBias, ...]]:
+    """The Table 5 sensors' low-pass filters and per-run offsets as the nonlinear observer
+    carries them on a recorded run, for the groups in ``sensors``."""
+    from fieldkit.sensors.imu import N100_MINI
+    from fieldkit.sensors.sensorset import (
+        DISPLACEMENT_SENSOR,
+        PRESSURE_SENSOR,
+        STRUT_ACCELEROMETER,
+    )
+
+    acc, disp = STRUT_ACCELEROMETER, DISPLACEMENT_SENSOR
+    filters = {
+        "corner_acc": _lag("corner_acc", acc.bandwidth_hz or 1e4, acc.filter_order),
+        "defl": _lag("defl", disp.bandwidth_hz or 1e4, disp.filter_order),
+        "gyro": SensorFilter("gyro", N100_MINI.bandwidth_hz, 2),  # 50 Hz: kept exact
+    }
+    biases = {
+        "defl": SensorBias("defl", disp.bias_sigma),
+        "pressure": SensorBias("pressure", PRESSURE_SENSOR.bias_sigma),
+    }
+    return (
+        tuple(f for g, f in filters.items() if g in sensors),
+        tuple(b for g, b in biases.items() if g in sensors),
+    )
+
+
+def recorded_tuning(
+    run: Run, plant: PlantParams, sensors: tuple[str, ...] = _NONLINEAR_GROUPS
+) -> NonlinearTuning:
+    """:class:`NonlinearTuning` of a recorded run: the Table 5 sensors' noise (density over
+    their bandwidth), their low-pass filters as model states, their per-run offsets of the
+    deflection and pressure sensors as states, the run's mean speed, the valve when the run
+    holds valve commands. Derivation: ``docs/control.md`` ("The nonlinear observer")."""
+    from fieldkit.sensors.imu import N100_MINI
+    from fieldkit.sensors.sensorset import (
+        DISPLACEMENT_SENSOR,
+        PRESSURE_SENSOR,
+        STRUT_ACCELEROMETER,
+    )
+
+    fs = float(run.fs_hz)
+    base = default_tuning(run, plant)
+    gyro_std = float(N100_MINI.gyro.noise_density * np.sqrt(1.11 * N100_MINI.bandwidth_hz))
+    kal = replace(
+        base,
+        acc_noise_mps2=_noise_std(STRUT_ACCELEROMETER, fs),
+        defl_noise_m=_noise_std(DISPLACEMENT_SENSOR, fs),
+        gyro_noise_radps=max(gyro_std, float(N100_MINI.gyro.full_scale) / 2**N100_MINI.gyro.bits),
+    )
+    filters, biases = sensor_models(sensors)
+    valve = any(
+        f"valve_cmd_{c}" in run.data.columns
+        and bool(np.nanmax(np.abs(run.data[f"valve_cmd_{c}"].to_numpy(float))) > 0.0)
+        for c in CORNERS
+    )
+    return NonlinearTuning(
+        kalman=kal,
+        sensors=sensors,
+        pressure_noise_pa=max(_noise_std(PRESSURE_SENSOR, fs), 1e3),
+        valve=valve,
+        filters=filters,
+        biases=biases,
+        start="moving",
+    )
+
+
+def observe_run_nonlinear(
+    run: Run,
+    plant: PlantParams,
+    tuning: NonlinearTuning | None = None,
+    *,
+    truth: pd.DataFrame | str | Path | None = None,
+    gaps: str = "error",
+) -> ObserverResult:
+    """The nonlinear observer over a recorded run (:func:`recorded_tuning` by default).
+
+    The accelerometer and gyro channels enter with their run mean removed (their per-run
+    offsets: a body that stays on the road has zero mean vertical acceleration and rates
+    over a run); the valve spool is the logged valve voltage over its full scale (the
+    campaign logs the valve's opening). ``meta`` states the sensors and the choice.
+    """
+    from fieldkit.plant.actuator import AP_UMAX, pack_actuator
+
+    tun = tuning if tuning is not None else recorded_tuning(run, plant)
+    t = run.data["t"].to_numpy(dtype=np.float64)
+    groups = tuple(g for g in tun.sensors if g != "pressure")
+    y = measurement_matrix(run, groups, gaps=gaps)
+    for group in ("corner_acc", "gyro", "body_acc", "angular_acc"):
+        if group in groups:
+            for idx, _ in SENSOR_CHANNELS[group]:
+                y[:, idx] -= float(np.mean(y[:, idx]))
+    if "pressure" in tun.sensors:
+        from fieldkit.sensors.sensorset import PRESSURE_SENSOR
+
+        lo, hi = PRESSURE_SENSOR.range_lo, PRESSURE_SENSOR.range_hi
+        edge = 1e-4 * (hi - lo)
+        for i, c in enumerate(CORNERS):
+            p = channel_array(run, f"pressure_{c}", gaps=gaps).copy()
+            # a reading at the end of the range is clipped: missing there, not wrong
+            p[(p >= hi - edge) | (p <= lo + edge)] = np.nan
+            y[:, sig.Y_PRESSURE + i] = p
+    spool = np.zeros((t.size, 4))
+    if tun.valve:
+        umax = float(pack_actuator(plant.actuator, plant.hps)[AP_UMAX])
+        for i, c in enumerate(CORNERS):
+            if f"valve_cmd_{c}" in run.data.columns:
+                spool[:, i] = np.clip(channel_array(run, f"valve_cmd_{c}", gaps=gaps) / umax, -1, 1)
+    true = truth_outputs(truth, t, plant) if truth is not None else None
+    res = NonlinearObserver(plant, tun, 1.0 / run.fs_hz).run(
+        y, None, spool, truth=true, t0_s=float(t[0])
+    )
+    meta: dict[str, Any] = {
+        **res.meta,
+        "run_id": run.meta.run_id,
+        "controller": run.meta.controller,
+        "plant": plant.name,
+        "force_input": "valve oil states (spool from the logged valve voltage)"
+        if tun.valve
+        else "none (passive)",
+        "channels": [name for g in groups for _, name in SENSOR_CHANNELS[g]]
+        + ([f"pressure_{c}" for c in CORNERS] if "pressure" in tun.sensors else []),
+    }
+    return replace(res, meta=meta)
+
+
 def observe_run(
     run: Run,
     plant: PlantParams,
@@ -228,6 +446,7 @@ def observe_run(
     filter: str = "steady-state",
     force: np.ndarray | float | str | None = None,
     gaps: str = "error",
+    observer: str = "linear",
 ) -> ObserverResult:
     """Run the Kalman observer over a recorded run.
 
@@ -253,6 +472,11 @@ def observe_run(
     gaps
         ``"error"`` or ``"interpolate"`` (bridge NaN dropouts; their count goes into
         ``meta["bridged_samples"]``).
+    observer
+        ``"linear"`` (this function's filter), ``"nonlinear"``
+        (:func:`observe_run_nonlinear` with :func:`recorded_tuning`; ``tuning``, ``filter``
+        and ``force`` do not apply) or ``"auto"`` (:func:`choose_observer`); the choice and
+        its reason go into ``meta["observer"]``.
 
     Returns
     -------
@@ -269,6 +493,23 @@ def observe_run(
     ParameterError
         Unknown filter or gap policy.
     """
+    if observer not in OBSERVERS:
+        raise ParameterError(
+            f"observe_run: unknown observer {observer!r}; valid: {', '.join(OBSERVERS)}"
+        )
+    if observer != "linear":
+        kind, groups, why = choose_observer(run)
+        if observer == "nonlinear" or kind == "nonlinear":
+            if kind != "nonlinear":  # asked for: every usable group, pressures or not
+                bad = flagged_groups(run)
+                groups = tuple(g for g in _NONLINEAR_GROUPS if _has(run, g) and g not in bad)
+            res = observe_run_nonlinear(
+                run, plant, recorded_tuning(run, plant, groups), truth=truth, gaps=gaps
+            )
+            return replace(res, meta={**res.meta, "observer": f"nonlinear ({why})"})
+        tuning = replace(tuning or default_tuning(run, plant), sensors=groups)
+        res = observe_run(run, plant, tuning, truth=truth, filter=filter, force=force, gaps=gaps)
+        return replace(res, meta={**res.meta, "observer": f"linear ({why})"})
     if filter not in FILTERS:
         raise ParameterError(f"observe_run: unknown filter {filter!r}; valid: {', '.join(FILTERS)}")
     if gaps not in ("error", "interpolate"):
@@ -309,8 +550,14 @@ def observe_run(
         "force_input": source,
         "channels": [name for g in tun.sensors for _, name in SENSOR_CHANNELS[g]],
         "bridged_samples": bridged,
+        "observer": meta_observer(tun),
     }
     return replace(res, meta=meta)
+
+
+def meta_observer(tuning: KalmanTuning) -> str:
+    """How the linear observer of ``tuning`` is stated in a table."""
+    return f"linear ({'+'.join(tuning.sensors)})"
 
 
 def er_summary(result: ObserverResult, skip_s: float = 1.0) -> pd.DataFrame:

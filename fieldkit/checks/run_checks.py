@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -41,6 +41,9 @@ class RunChecks:
     """One row per active run: agreement of replayed and logged valve commands."""
     closed_loop: pd.DataFrame
     """Predicted against measured improvement over the reconstructed road."""
+    observer_detail: pd.DataFrame = field(default_factory=pd.DataFrame)
+    """One row per run and estimated quantity where truth exists: Er [%] per corner, the
+    corners' mean and worst, band-limited (body 0.5-4 Hz, wheel hop 5-15 Hz)."""
 
 
 def _truth_files(campaign_dir: Path | None) -> dict[str, Path]:
@@ -59,18 +62,36 @@ def _truth_files(campaign_dir: Path | None) -> dict[str, Path]:
     return out
 
 
-def observer_row(run: Run, plant: PlantParams, truth: Path | None = None) -> dict[str, object]:
-    """The observer on one run: Er [%] (mean over the corners) where ``truth`` is given,
-    the RMS sprung velocity estimate [m/s]; an ``error`` message instead when it fails."""
-    from fieldkit.checks.observe import er_summary, observe_run
+def observer_row(
+    run: Run, plant: PlantParams, truth: Path | None = None, observer: str = "linear"
+) -> dict[str, object]:
+    """The observer on one run: which observer and sensors, Er [%] (Eq. 9, the corners' mean
+    and the worst corner; band-limited in the body band for the sprung and the wheel-hop
+    band for the unsprung velocity) where ``truth`` is given, the RMS sprung velocity
+    estimate [m/s]; an ``error`` message instead when it fails. The per-corner, per-quantity
+    figures ride along under ``"detail"`` (a list of rows, :func:`observer_detail`)."""
+    from fieldkit.checks.observe import observe_run
 
-    row: dict[str, object] = {"run": run.meta.run_id, "controller": run.meta.controller}
+    row: dict[str, object] = {
+        "run": run.meta.run_id,
+        "controller": run.meta.controller,
+        "observer": "",
+    }
     try:
-        res = observe_run(run, plant, truth=truth, gaps="interpolate")
+        res = observe_run(run, plant, truth=truth, gaps="interpolate", observer=observer)
+        row["observer"] = str(res.meta.get("observer", observer))
         if truth is not None:
-            er = er_summary(res)
-            row["er_sprung_pct"] = float(er["sprung_er_pct"].to_numpy()[-1])  # "mean" row
-            row["er_unsprung_pct"] = float(er["unsprung_er_pct"].to_numpy()[-1])
+            rep = res.er_report(float(res.t_s[0]) + OBSERVER_SKIP_S)
+            vals: dict[str, dict[str, float]] = {
+                str(q): {str(k): float(v) for k, v in cols.items()}
+                for q, cols in rep.to_dict(orient="index").items()
+            }
+            for key, quantity in (("sprung", "sprung velocity"), ("unsprung", "unsprung velocity")):
+                row[f"er_{key}_pct"] = vals[quantity]["er_pct"]
+                row[f"er_{key}_min_pct"] = vals[quantity]["er_min_pct"]
+            row["er_sprung_body_band_pct"] = vals["sprung velocity"]["body_band_er_pct"]
+            row["er_unsprung_wheel_band_pct"] = vals["unsprung velocity"]["wheel_band_er_pct"]
+            row["detail"] = observer_detail(run, rep)
         frame = res.to_pandas()
         vs = [c for c in frame.columns if c.startswith("vs_") and not c.endswith("_true")]
         row["rms_sprung_velocity_mps"] = float((frame[vs] ** 2).mean().mean() ** 0.5)
@@ -78,6 +99,24 @@ def observer_row(run: Run, plant: PlantParams, truth: Path | None = None) -> dic
     except FieldkitError as err:
         row["error"] = str(err)
     return row
+
+
+OBSERVER_SKIP_S = 1.0
+"""Start-up time of each run left out of the observer's Er [s]."""
+
+
+def observer_detail(run: Run, report: pd.DataFrame) -> list[dict[str, object]]:
+    """Rows (run, controller, quantity, then the columns of
+    :meth:`~fieldkit.control.observer_result.ObserverResult.er_report`) of one run."""
+    return [
+        {
+            "run": run.meta.run_id,
+            "controller": run.meta.controller,
+            "quantity": str(q),
+            **{str(k): v for k, v in vals.items()},
+        }
+        for q, vals in report.to_dict(orient="index").items()
+    ]
 
 
 def replay_row(run: Run, plant: PlantParams, actuator: str) -> dict[str, object]:
@@ -127,6 +166,8 @@ class CheckItem:
     actuator: str = "valve"
     truth: str | None = None
     run: Run | None = None
+    observer: str = "linear"
+    """Observer of the observer check (``fieldkit.checks.observe.OBSERVERS``)."""
     """The run itself when it comes from no store (None: read it from the store)."""
 
     def __str__(self) -> str:
@@ -139,7 +180,7 @@ def check_task(item: CheckItem) -> dict[str, object]:
     run = item.run if item.run is not None else worker_store(str(item.store_root)).get(item.run_id)
     plant = get_preset(item.plant_preset)
     if item.check == "observer":
-        return observer_row(run, plant, Path(item.truth) if item.truth else None)
+        return observer_row(run, plant, Path(item.truth) if item.truth else None, item.observer)
     return replay_row(run, plant, item.actuator)
 
 
@@ -152,6 +193,7 @@ def checks_on(
     plant_preset: str = "paper",
     actuator: str = "valve",
     truth: dict[str, str] | None = None,
+    observer: str = "linear",
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The report's observer and open-loop replay checks, one task per run, in run order:
     the observer table and the replay table of :func:`run_checks`.
@@ -166,13 +208,27 @@ def checks_on(
         root, held = None, {r.meta.run_id: r for r in source}
 
     def item(run_id: str, check: str, truth_file: str | None) -> CheckItem:
-        return CheckItem(root, run_id, check, plant_preset, actuator, truth_file, held.get(run_id))
+        return CheckItem(
+            root, run_id, check, plant_preset, actuator, truth_file, held.get(run_id), observer
+        )
 
     items = [item(r, "observer", (truth or {}).get(r)) for r in observer_ids]
     items += [item(r, "replay", None) for r in replay_ids]
     rows = map_runs(executor, check_task, items)
     n = len(observer_ids)
-    return pd.DataFrame(rows[:n]), pd.DataFrame(rows[n:])
+    table = pd.DataFrame([{k: v for k, v in r.items() if k != "detail"} for r in rows[:n]])
+    table.attrs["detail"] = split_detail(rows[:n])  # per run and quantity: observer_detail
+    return table, pd.DataFrame(rows[n:])
+
+
+def split_detail(rows: Sequence[dict[str, object]]) -> pd.DataFrame:
+    """The per-quantity detail rows the observer rows carry, as one table."""
+    out: list[dict[str, object]] = []
+    for r in rows:
+        detail = r.get("detail")
+        if isinstance(detail, list):
+            out.extend(detail)
+    return pd.DataFrame(out)
 
 
 def run_checks(
@@ -184,6 +240,7 @@ def run_checks(
     campaign_dir: Path | None = None,
     executor: Executor | None = None,
     store: RunStore | None = None,
+    observer: str = "linear",
 ) -> RunChecks:
     """All three checks over a campaign's runs.
 
@@ -206,11 +263,14 @@ def run_checks(
     store
         The store ``runs`` come from, which each task then reads its run from (the workers
         must reach its path); None hands the runs themselves to the tasks.
+    observer
+        Observer of the observer check: ``"linear"``, ``"nonlinear"`` or ``"auto"`` (the
+        best each run's sensors support, stated per row; ``fieldkit.checks.observe``).
     """
     plant = get_preset(plant_preset)
     usable = [r for r in runs if r.usable]
     truth = _truth_files(campaign_dir)
-    observer, replay = checks_on(
+    obs_table, replay = checks_on(
         executor,
         store if store is not None else usable,
         [r.meta.run_id for r in usable],
@@ -218,7 +278,9 @@ def run_checks(
         plant_preset=plant_preset,
         actuator=actuator,
         truth={k: str(v) for k, v in truth.items()},
+        observer=observer,
     )
+    detail = obs_table.attrs.pop("detail", pd.DataFrame())
     by_id = {r.meta.run_id: r for r in runs}
     best = {c: by_id[i] for c, i in selected.items() if i in by_id}
     if "passive" in best:
@@ -228,4 +290,4 @@ def run_checks(
             closed = pd.DataFrame({"error": [str(err)]})
     else:
         closed = pd.DataFrame({"error": ["no best-matched passive run to reconstruct from"]})
-    return RunChecks(observer, replay, closed)
+    return RunChecks(obs_table, replay, closed, detail)

@@ -374,42 +374,57 @@ def discretise(model: ObserverModel, tuning: KalmanTuning, dt_s: float) -> Discr
     """
     if not (np.isfinite(dt_s) and dt_s > 0.0):
         raise ParameterError(f"observer period dt_s = {dt_s!r}: must be finite and > 0")
-    n = model.n
     qc = model.qc.copy()
     qc[4:] = tuning.force_noise_n**2 * dt_s
-    # zero-order hold of the force: expm([[A, B], [0, 0]] dt)
-    mb = np.zeros((n + 4, n + 4))
-    mb[:n, :n] = model.a
-    mb[:n, n:] = model.b
-    eb = scipy.linalg.expm(mb * dt_s)
-    ad = eb[:n, :n]
-    bd = eb[:n, n:]
-    # Van Loan: Qd = int_0^dt e^{A s} G Qc G' e^{A' s} ds
-    mq = np.zeros((2 * n, 2 * n))
-    mq[:n, :n] = -model.a
-    mq[:n, n:] = model.g @ np.diag(qc) @ model.g.T
-    mq[n:, n:] = model.a.T
-    eq = scipy.linalg.expm(mq * dt_s)
-    qd = eq[n:, n:].T @ eq[:n, n:]
-    qd = 0.5 * (qd + qd.T)
+    ad, bd, qd = van_loan(model.a, model.b, model.g, qc, dt_s)
     r_var = model.r.copy()
     for j, yi in enumerate(model.y_index):
         if sig.Y_UNSPRUNG_ACC <= yi < sig.Y_UNSPRUNG_ACC + 4:
             feed = model.g[10 + yi - sig.Y_UNSPRUNG_ACC, yi - sig.Y_UNSPRUNG_ACC]
             r_var[j] += feed**2 * qc[yi - sig.Y_UNSPRUNG_ACC] / dt_s
     r = np.diag(r_var)
+    p_pred, k, p_post = steady_state_gain(ad, model.c, qd, r, tuning.sensors)
+    return DiscreteObserver(model, float(dt_s), ad, bd, qd, r, k, p_pred, p_post)
+
+
+def van_loan(
+    a: np.ndarray, b: np.ndarray, g: np.ndarray, qc: np.ndarray, dt_s: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Zero-order hold ``(Ad, Bd)`` of ``xdot = A x + B u`` and the discrete process noise
+    ``Qd = int_0^dt e^{A s} G Qc G' e^{A' s} ds`` (Van Loan) of the white noise ``G w``
+    with diagonal two-sided intensity ``qc``, over the period ``dt_s`` [s]."""
+    n = a.shape[0]
+    nu = b.shape[1]
+    mb = np.zeros((n + nu, n + nu))
+    mb[:n, :n] = a
+    mb[:n, n:] = b
+    eb = scipy.linalg.expm(mb * dt_s)
+    mq = np.zeros((2 * n, 2 * n))
+    mq[:n, :n] = -a
+    mq[:n, n:] = g @ np.diag(qc) @ g.T
+    mq[n:, n:] = a.T
+    eq = scipy.linalg.expm(mq * dt_s)
+    qd = eq[n:, n:].T @ eq[:n, n:]
+    return eb[:n, :n], eb[:n, n:], 0.5 * (qd + qd.T)
+
+
+def steady_state_gain(
+    ad: np.ndarray, c: np.ndarray, qd: np.ndarray, r: np.ndarray, sensors: tuple[str, ...]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Steady-state a-priori covariance (DARE), Kalman gain ``K = P C' S^-1`` and
+    a-posteriori covariance of ``x+ = Ad x + w``, ``y = C x + v``; ``sensors`` names the
+    sensor set in the error message."""
     try:
-        p_pred = scipy.linalg.solve_discrete_are(ad.T, model.c.T, qd, r)
+        p_pred = scipy.linalg.solve_discrete_are(ad.T, c.T, qd, r)
     except (np.linalg.LinAlgError, ValueError) as err:
         raise ControllerError(
             f"observer design: the discrete Riccati equation has no stabilising solution "
-            f"({err}); check the sensor set {tuning.sensors} and the noise levels"
+            f"({err}); check the sensor set {sensors} and the noise levels"
         ) from err
-    s = model.c @ p_pred @ model.c.T + r
-    k = np.linalg.solve(s, model.c @ p_pred).T  # K = P C' S^-1 (S symmetric)
-    p_post = p_pred - k @ model.c @ p_pred
-    p_post = 0.5 * (p_post + p_post.T)
-    return DiscreteObserver(model, float(dt_s), ad, bd, qd, r, k, p_pred, p_post)
+    s = c @ p_pred @ c.T + r
+    k = np.linalg.solve(s, c @ p_pred).T  # K = P C' S^-1 (S symmetric)
+    p_post = p_pred - k @ c @ p_pred
+    return p_pred, k, 0.5 * (p_post + p_post.T)
 
 
 def observer_pack(plant: PlantParams, tuning: KalmanTuning, dt: float) -> np.ndarray:

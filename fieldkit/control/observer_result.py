@@ -9,7 +9,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from fieldkit.control.tracking import tracking_index
+from fieldkit.control.tracking import (
+    BODY_BAND_HZ,
+    WHEEL_BAND_HZ,
+    band_tracking_index,
+    tracking_index,
+)
 from fieldkit.core import signals as sig
 from fieldkit.core.errors import AnalysisError, unknown_name
 
@@ -17,6 +22,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = [
+    "BODY_QUANTITIES",
+    "CORNER_QUANTITIES",
     "OUTPUT_NAMES",
     "ObserverResult",
     "measurements_from_states",
@@ -32,6 +39,20 @@ OUTPUT_NAMES: tuple[str, ...] = (
     "roll_rate",
 )
 """Names of the observer outputs, in the order of the kernel's ``OBS_*`` slots [SI]."""
+
+CORNER_QUANTITIES: dict[str, str] = {
+    "sprung velocity": "vs",
+    "unsprung velocity": "vu",
+    "strut deflection": "defl",
+    "strut deflection rate": "defl_rate",
+}
+"""Estimated quantities with one series per corner: name -> output prefix."""
+BODY_QUANTITIES: dict[str, str] = {
+    "heave rate": "heave_rate",
+    "pitch rate": "pitch_rate",
+    "roll rate": "roll_rate",
+}
+"""Estimated body rates: name -> output name."""
 
 
 @dataclass(frozen=True)
@@ -89,6 +110,44 @@ class ObserverResult:
         return pd.DataFrame(
             {"er_pct": [self.er(n, t0_s) for n in OUTPUT_NAMES]}, index=list(OUTPUT_NAMES)
         )
+
+    def er_report(self, t0_s: float = 0.0) -> pd.DataFrame:
+        """Er per estimated quantity (index: the names of :data:`CORNER_QUANTITIES` and
+        :data:`BODY_QUANTITIES`), from ``t0_s`` [s] on.
+
+        Columns [%]: ``er_pct`` (Eq. 9, the corners' mean), ``er_min_pct`` (the worst
+        corner), ``er_fl`` .. ``er_rr`` (NaN for the body rates), ``body_band_er_pct`` and
+        ``wheel_band_er_pct`` (band-limited Er in :data:`BODY_BAND_HZ` and
+        :data:`WHEEL_BAND_HZ`, the corners' mean).
+        """
+        sel = self.t_s >= t0_s
+        if self.truth is None:
+            raise AnalysisError(
+                "observer result holds no true values (field data); Er needs a simulated run"
+            )
+        fs = 1.0 / float(np.median(np.diff(self.t_s)))
+        rows: dict[str, dict[str, float]] = {}
+        series = {q: [f"{p}_{c}" for c in sig.CORNERS] for q, p in CORNER_QUANTITIES.items()}
+        series.update({q: [n] for q, n in BODY_QUANTITIES.items()})
+        for quantity, names in series.items():
+            er, body, wheel = [], [], []
+            for name in names:
+                i = self._index(name)
+                z, ze = self.truth[sel, i], self.estimate[sel, i]
+                er.append(tracking_index(z, ze, name=name))
+                body.append(band_tracking_index(z, ze, fs, BODY_BAND_HZ, name=name))
+                wheel.append(
+                    band_tracking_index(z, ze, fs, WHEEL_BAND_HZ, name=name)
+                    if WHEEL_BAND_HZ[1] < 0.5 * fs
+                    else float("nan")
+                )
+            row = {"er_pct": float(np.mean(er)), "er_min_pct": float(np.min(er))}
+            for j, c in enumerate(sig.CORNERS):
+                row[f"er_{c}"] = er[j] if len(er) == 4 else float("nan")
+            row["body_band_er_pct"] = float(np.mean(body))
+            row["wheel_band_er_pct"] = float(np.mean(wheel))
+            rows[quantity] = row
+        return pd.DataFrame.from_dict(rows, orient="index")
 
     def plot(self, names: tuple[str, ...] = ("vs_fl", "vu_fl")) -> Figure:
         """Estimated vs true series (Fig. 5 form)."""

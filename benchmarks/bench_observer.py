@@ -1,0 +1,95 @@
+"""Speed of the nonlinear (extended Kalman) observer on a 50 s run, beside the linear one.
+
+Target (issue 15): the offline observer on a 50 s run in <= 1 s on one core. A recorded
+run is 50 s at the analysis rate of 200 Hz (10 000 samples); the observer is set up as the
+report's check sets it up for a run with every Table 5 sensor (``fieldkit.checks.observe.
+recorded_tuning``: sensor low-passes and offsets as states), passive and under the valve,
+and at the 1 kHz of the Fig. 5 study. Times are CPU time of this process
+(``time.process_time``), the median of ``--repeat`` runs after one compiling run, each also
+as a ratio to the linear steady-state filter and to filterpy's time-varying linear filter
+measured in the same session. The per-sample time is the in-loop cost of one
+:func:`fieldkit.control.observer_nonlinear_kernel.ekf_step`.
+
+Run: ``.venv/bin/python benchmarks/bench_observer.py [--repeat 3]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from fieldkit.checks.observe import sensor_models
+from fieldkit.control.observer import KalmanObserver, KalmanTuning, plant_model
+from fieldkit.control.observer_nonlinear import NonlinearObserver, NonlinearTuning
+from fieldkit.core import signals as sig
+from fieldkit.plant.params import get_preset
+
+
+def _cpu(fn: Callable[[], object], repeat: int) -> float:
+    fn()  # compile / warm up
+    times = []
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        times.append(time.process_time() - t0)
+    return statistics.median(times)
+
+
+def _record(n: int, plant_static: np.ndarray, area: float, seed: int) -> np.ndarray:
+    """Readings of the right size and scale (the cost does not depend on their values)."""
+    rng = np.random.default_rng(seed)
+    y = np.zeros((n, sig.N_Y))
+    y[:, sig.Y_CORNER_ACC : sig.Y_CORNER_ACC + 4] = rng.normal(0.0, 2.0, (n, 4))
+    y[:, [sig.Y_PITCH_RATE, sig.Y_ROLL_RATE]] = rng.normal(0.0, 0.03, (n, 2))
+    y[:, sig.Y_DEFL : sig.Y_DEFL + 4] = rng.normal(0.0, 0.01, (n, 4))
+    y[:, sig.Y_PRESSURE : sig.Y_PRESSURE + 4] = plant_static / area + rng.normal(0.0, 3e5, (n, 4))
+    return y
+
+
+def main() -> None:
+    """Print the measured figures."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    plant = get_preset("paper")
+    static = np.asarray(plant.sprayer.static_strut_load_n)
+    area = plant.hps.area_rodless_m2
+    filters, biases = sensor_models()
+    recorded = {"filters": filters, "biases": biases}
+    cases: tuple[tuple[str, float, bool, dict[str, Any]], ...] = (
+        ("recorded run, passive", 200.0, False, recorded),
+        ("recorded run, valve", 200.0, True, recorded),
+        ("Fig. 5 study, passive", 1000.0, False, {}),
+        ("Fig. 5 study, valve", 1000.0, True, {}),
+    )
+    print(f"{'case':<24} {'rate':>6} {'n':>3} {'nonlinear':>10} {'per tick':>9} "
+          f"{'lin. steady':>11} {'ratio':>6} {'filterpy':>9} {'ratio':>6}")  # fmt: skip
+    for label, rate, valve, extra in cases:
+        dt = 1.0 / rate
+        n = round(50.0 * rate)
+        y = _record(n, static, area, 1)
+        spool = np.zeros((n, 4))
+        if valve:
+            spool[:] = np.clip(np.random.default_rng(2).normal(0.0, 0.5, (n, 4)), -1, 1)
+        ekf = NonlinearObserver(plant, NonlinearTuning(valve=valve, **extra), dt)
+        t_nl = _cpu(functools.partial(ekf.run, y, None, spool), args.repeat)
+        kal = KalmanTuning()
+        lin = KalmanObserver(plant_model(plant, kal), kal, dt)
+        t_ss = _cpu(functools.partial(lin.run, y, steady_state=True), args.repeat)
+        # filterpy's loop is slow: a tenth of the run, scaled
+        t_fp = 10.0 * _cpu(functools.partial(lin.run, y[: n // 10], steady_state=False), 1)
+        print(
+            f"{label:<24} {rate:>5.0f}H {ekf.model.n:>3} {t_nl:>9.3f}s "
+            f"{1e6 * t_nl / n:>7.1f}us {t_ss:>10.3f}s {t_nl / t_ss:>6.1f} {t_fp:>8.2f}s "
+            f"{t_nl / t_fp:>6.2f}"
+        )
+
+
+if __name__ == "__main__":
+    main()
