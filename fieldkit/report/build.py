@@ -360,6 +360,7 @@ def field_report_sections(
                 caption="Scores in [0, 1]; total = weighted mean; rank within controller, ties "
                 "broken by run id; excluded runs show the reason.",
                 wide=True,
+                run_column="run_id",
             ),
             selection_summary,
         ),
@@ -401,7 +402,11 @@ def field_report_sections(
                 *((plan,) if (plan := plan_block(field)) is not None else ()),
                 summarised(
                     TableBlock.from_frame(
-                        "run_metrics", field.runs, title="Per-run metrics (valid runs)", wide=True
+                        "run_metrics",
+                        field.runs,
+                        title="Per-run metrics (valid runs)",
+                        wide=True,
+                        run_column="run_id",
                     ),
                     run_metrics_summary,
                 ),
@@ -474,6 +479,7 @@ def field_report_sections(
                         _quality_table(runs, selection),
                         title="Runs and flags",
                         wide=True,
+                        run_column="run_id",
                     ),
                     quality_summary,
                 ),
