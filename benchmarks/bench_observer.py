@@ -7,7 +7,8 @@ recorded_tuning``: sensor low-passes and offsets as states), passive and under t
 and at the 1 kHz of the Fig. 5 study. Times are CPU time of this process
 (``time.process_time``), the median of ``--repeat`` runs after one compiling run, each also
 as a ratio to the linear steady-state filter and to filterpy's time-varying linear filter
-measured in the same session. The per-sample time is the in-loop cost of one
+measured in the same session; on a recorded run also the offline heave channel
+(:func:`fieldkit.checks.observe.heave_channel`). The per-sample time is the in-loop cost of one
 :func:`fieldkit.control.observer_nonlinear_kernel.ekf_step`.
 
 Run: ``.venv/bin/python benchmarks/bench_observer.py [--repeat 3]``.
@@ -24,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from fieldkit.checks.observe import sensor_models
+from fieldkit.checks.observe import heave_channel, sensor_models
 from fieldkit.control.observer import KalmanObserver, KalmanTuning, plant_model
 from fieldkit.control.observer_nonlinear import NonlinearObserver, NonlinearTuning
 from fieldkit.core import signals as sig
@@ -89,6 +90,12 @@ def main() -> None:
             f"{1e6 * t_nl / n:>7.1f}us {t_ss:>10.3f}s {t_nl / t_ss:>6.1f} {t_fp:>8.2f}s "
             f"{t_nl / t_fp:>6.2f}"
         )
+        if extra:  # a recorded run: the offline heave channel on the filter's result
+            res = ekf.run(y, None, spool)
+            acc = y[:, sig.Y_CORNER_ACC : sig.Y_CORNER_ACC + 4]
+            acc = acc - acc.mean(axis=0)
+            t_hc = _cpu(functools.partial(heave_channel, res, acc, rate), args.repeat)
+            print(f"{'  + heave channel':<24} {rate:>5.0f}H {'':>3} {t_hc:>9.3f}s")
 
 
 if __name__ == "__main__":

@@ -65,6 +65,18 @@ _RAW_GROUP = {"acc": "corner_acc", "disp": "defl", "press": "pressure"}
 """Raw DAQ channel prefix -> observer sensor group (for quality flags on raw channels)."""
 _NONLINEAR_GROUPS = ("corner_acc", "gyro", "defl", "pressure")
 """Sensor groups the nonlinear observer reads from a recorded run."""
+RECORDED_P0_SCALE = 100.0
+"""Initial covariance of the nonlinear observer on a recorded run, as a multiple of its
+steady-state a-posteriori covariance: a diffuse start. A recorded run begins under way with
+oil the controller charged in its lead-in, a state the stationary covariance of the linear
+part does not cover (its first seconds then carry a heave-velocity transient of up to
+0.3 m/s RMS). Basis and figures: ``docs/control.md`` ("The nonlinear observer")."""
+HEAVE_CROSSOVER_HZ = 4.0
+"""Frequency [Hz] below which :func:`heave_channel` takes the sprung corner velocities from
+the integrated corner accelerometers instead of the filter (zero-phase 2nd-order edge)."""
+HEAVE_SETTLE_S = 3.0
+"""Start interval [s] kept out of :func:`heave_channel`'s integration constant (the
+filter's own start transient)."""
 
 
 def channel_array(run: Run, name: str, *, gaps: str = "error") -> np.ndarray:
@@ -374,8 +386,48 @@ def recorded_tuning(
         valve=valve,
         filters=filters,
         biases=biases,
-        start="moving",
+        start="rest",
+        p0_scale=RECORDED_P0_SCALE,
     )
+
+
+def heave_channel(
+    result: ObserverResult, acc_mps2: np.ndarray, fs_hz: float
+) -> tuple[ObserverResult, list[str]]:
+    """Offline fusion of the integrated corner accelerometers into the sprung velocities.
+
+    ``v = v_f + L(v_i - v_f) - (c_0 + c_1 t)``: below :data:`HEAVE_CROSSOVER_HZ` (``L``, a
+    zero-phase 2nd-order low-pass) the integrated accelerometer ``v_i`` replaces the
+    filter's ``v_f``; above it the filter keeps the sensor's lag and the wheel hop. The
+    integration constant ``c_0`` and the residual accelerometer offset ``c_1`` [m/s^2] are
+    the least-squares line through ``v_i - v_f`` after :data:`HEAVE_SETTLE_S` (the filter's
+    start transient). Why: the filter's low-frequency heave (0.03-0.5 Hz) rests on the
+    road model, which the accelerometers resolve to mm/s. Non-causal, hence offline only.
+    ``acc_mps2`` (N, 4) are the corner accelerometers with their run mean removed
+    [m/s^2]; a corner with a non-finite reading keeps the filter's estimate. Returns the
+    result and the corners corrected.
+    """
+    from scipy.signal import butter, sosfiltfilt
+
+    n = result.estimate.shape[0]
+    settle = int(HEAVE_SETTLE_S * fs_hz)
+    if n < 4 * settle or fs_hz <= 2.0 * HEAVE_CROSSOVER_HZ:
+        return result, []  # too short to fit the line, or sampled too slowly
+    sos = butter(2, HEAVE_CROSSOVER_HZ, fs=fs_hz, output="sos")
+    t_s = np.arange(n) / fs_hz
+    est = result.estimate.copy()
+    done: list[str] = []
+    for i, c in enumerate(CORNERS):
+        acc = acc_mps2[:, i]
+        if not np.all(np.isfinite(acc)):
+            continue
+        col = OUTPUT_NAMES.index(f"vs_{c}")
+        v_f = est[:, col]
+        diff = np.cumsum(acc) / fs_hz - v_f
+        c1, c0 = np.polyfit(t_s[settle:], diff[settle:], 1)
+        est[:, col] = v_f + sosfiltfilt(sos, diff) - (c0 + c1 * t_s)
+        done.append(c)
+    return replace(result, estimate=est), done
 
 
 def observe_run_nonlinear(
@@ -385,13 +437,16 @@ def observe_run_nonlinear(
     *,
     truth: pd.DataFrame | str | Path | None = None,
     gaps: str = "error",
+    heave: bool = True,
 ) -> ObserverResult:
     """The nonlinear observer over a recorded run (:func:`recorded_tuning` by default).
 
     The accelerometer and gyro channels enter with their run mean removed (their per-run
     offsets: a body that stays on the road has zero mean vertical acceleration and rates
     over a run); the valve spool is the logged valve voltage over its full scale (the
-    campaign logs the valve's opening). ``meta`` states the sensors and the choice.
+    campaign logs the valve's opening). With ``heave`` and the corner accelerometers, the
+    sprung velocities go through :func:`heave_channel`. ``meta`` states the sensors and
+    the choice.
     """
     from fieldkit.plant.actuator import AP_UMAX, pack_actuator
 
@@ -423,11 +478,16 @@ def observe_run_nonlinear(
     res = NonlinearObserver(plant, tun, 1.0 / run.fs_hz).run(
         y, None, spool, truth=true, t0_s=float(t[0])
     )
+    fused: list[str] = []
+    if heave and "corner_acc" in groups:
+        acc = y[:, sig.Y_CORNER_ACC : sig.Y_CORNER_ACC + 4]
+        res, fused = heave_channel(res, acc, float(run.fs_hz))
     meta: dict[str, Any] = {
         **res.meta,
         "run_id": run.meta.run_id,
         "controller": run.meta.controller,
         "plant": plant.name,
+        "heave_channel": fused,
         "force_input": "valve oil states (spool from the logged valve voltage)"
         if tun.valve
         else "none (passive)",

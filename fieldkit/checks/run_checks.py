@@ -63,7 +63,7 @@ def _truth_files(campaign_dir: Path | None) -> dict[str, Path]:
 
 
 def observer_row(
-    run: Run, plant: PlantParams, truth: Path | None = None, observer: str = "linear"
+    run: Run, plant: PlantParams, truth: Path | None = None, observer: str = "auto"
 ) -> dict[str, object]:
     """The observer on one run: which observer and sensors, Er [%] (Eq. 9, the corners' mean
     and the worst corner; band-limited in the body band for the sprung and the wheel-hop
@@ -166,7 +166,7 @@ class CheckItem:
     actuator: str = "valve"
     truth: str | None = None
     run: Run | None = None
-    observer: str = "linear"
+    observer: str = "auto"
     """Observer of the observer check (``fieldkit.checks.observe.OBSERVERS``)."""
     """The run itself when it comes from no store (None: read it from the store)."""
 
@@ -193,7 +193,7 @@ def checks_on(
     plant_preset: str = "paper",
     actuator: str = "valve",
     truth: dict[str, str] | None = None,
-    observer: str = "linear",
+    observer: str = "auto",
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The report's observer and open-loop replay checks, one task per run, in run order:
     the observer table and the replay table of :func:`run_checks`.
@@ -240,7 +240,7 @@ def run_checks(
     campaign_dir: Path | None = None,
     executor: Executor | None = None,
     store: RunStore | None = None,
-    observer: str = "linear",
+    observer: str = "auto",
 ) -> RunChecks:
     """All three checks over a campaign's runs.
 

@@ -489,6 +489,59 @@ def field_report_sections(
     return sections
 
 
+OBSERVER_TARGET_PCT = 90.0
+"""Er [%] below which the PDF lists a run's sprung or unsprung velocity estimate."""
+
+
+def _observer_detail_tables(detail: pd.DataFrame) -> tuple[TableBlock, ...]:
+    """The observer's Er per controller and estimated quantity (mean over runs, worst run's
+    worst corner) and per run, quantity and corner; none without ground truth."""
+    if detail.empty:
+        return ()
+    velocity = detail[detail["quantity"].isin(["sprung velocity", "unsprung velocity"])]
+    low = velocity[velocity["er_pct"] < OBSERVER_TARGET_PCT]
+    worst = velocity.nsmallest(3, "er_pct")
+    er = [c for c in detail.columns if c.startswith("er_") or c.endswith("_er_pct")]
+    grouped = detail.groupby(["controller", "quantity"], sort=False)
+    by_ctrl = grouped[er].mean()
+    by_ctrl["er_min_pct"] = grouped["er_min_pct"].min()
+    by_ctrl.insert(0, "n_runs", grouped.size())
+    by_ctrl = by_ctrl.reset_index().rename(
+        columns={
+            "er_pct": "Er mean over runs [%]",
+            "er_min_pct": "worst corner of any run [%]",
+            "body_band_er_pct": "Er 0.5-4 Hz [%]",
+            "wheel_band_er_pct": "Er 5-15 Hz [%]",
+        }
+    )
+    return (
+        TableBlock.from_frame(
+            "observer_by_controller",
+            by_ctrl,
+            title="Observer tracking index Er per controller and estimated quantity",
+            caption="er_fl .. er_rr: Er of each corner, mean over the controller's runs.",
+            float_format="{:.1f}",
+            wide=True,
+            key_columns=("controller", "quantity"),
+        ),
+        TableBlock.from_frame(
+            "observer_detail",
+            detail,
+            title="Observer tracking index Er per run, quantity and corner",
+            float_format="{:.1f}",
+            wide=True,
+            run_column="run",
+            print_frame=low if not low.empty else worst,
+            print_note=(
+                f"{len(low)} run-quantity pairs of the sprung and unsprung velocity below "
+                f"{OBSERVER_TARGET_PCT:.0f} % (printed"
+                + (")" if not low.empty else "; none, so the three lowest are printed)")
+                + "; every row in tables/observer_detail.csv and the HTML."
+            ),
+        ),
+    )
+
+
 def checks_section(
     runs: Sequence[Run],
     sel: SelectionResult,
@@ -516,9 +569,16 @@ def checks_section(
         "Observer and controller replay",
         paragraphs=(
             (
-                "Kalman observer (steady-state gain, Sec. 2.2.1) on every usable run; where the "
-                "campaign holds ground truth (a synthetic campaign), the tracking index Er of "
-                "Eq. (9) is the mean over the four corners."
+                "Observer on every usable run: the best one its sensors support, stated per run "
+                "in the column 'observer' - the extended Kalman filter on the Eq. (1) strut and "
+                "the valve's oil charging where the chamber pressures and another strut sensor "
+                "group are usable, else the linear Kalman filter (Sec. 2.2.1) on the corner "
+                "accelerometers and gyros. Offline, the sprung velocity below 4 Hz comes from "
+                "the integrated strut-top accelerometer (docs/control.md). Where the campaign "
+                "holds ground truth (a synthetic campaign), the tracking index Er of Eq. (9) is "
+                "given per corner and estimated quantity, with band-limited Er (body band "
+                "0.5-4 Hz, wheel-hop band 5-15 Hz) so a good Er cannot hide a bad wheel-hop "
+                "estimate; the first second of each run is left out."
             ),
             (
                 "Open-loop replay: each active run's recorded sensor streams fed through the "
@@ -544,6 +604,7 @@ def checks_section(
                 ),
                 checks_summary,
             ),
+            *_observer_detail_tables(found.observer_detail),
             summarised(
                 TableBlock.from_frame(
                     "replay_open_loop",

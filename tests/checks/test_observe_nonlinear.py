@@ -86,3 +86,36 @@ def test_observer_row_states_the_choice(passive: Synthetic, tmp_path) -> None:  
     assert len(detail) == 7
     assert {"er_fl", "body_band_er_pct", "wheel_band_er_pct"} <= set(detail[0])
     assert np.isfinite(float(row["er_unsprung_wheel_band_pct"]))  # type: ignore[arg-type]
+
+
+def test_heave_channel_takes_the_low_band_from_the_accelerometers() -> None:
+    """Closed form: a corner velocity of sines, its derivative read with an offset, and a
+    filter estimate wrong by a 0.2 Hz heave and a start transient: the fusion returns the
+    true velocity where the filter was wrong, and keeps the filter above the crossover."""
+    from fieldkit.checks.observe import HEAVE_CROSSOVER_HZ, HEAVE_SETTLE_S, heave_channel
+    from fieldkit.control.observer_result import OUTPUT_NAMES, ObserverResult
+
+    fs = 200.0
+    t = np.arange(int(50.0 * fs)) / fs
+    w = 2.0 * np.pi * np.array([0.15, 0.4, 1.3, 9.0])
+    amp = np.array([0.02, 0.03, 0.05, 0.01])
+    v = (amp[:, None] * np.sin(w[:, None] * t)).sum(0)
+    acc = (amp[:, None] * w[:, None] * np.cos(w[:, None] * t)).sum(0) + 0.03
+    acc -= acc.mean()  # the run mean removed, as observe_run_nonlinear does
+    wrong = 0.01 * np.sin(2.0 * np.pi * 0.2 * t) + 0.2 * np.exp(-t / 0.7)
+    hop = 0.002 * np.sin(2.0 * np.pi * 12.0 * t)  # the filter's own wheel-hop error
+    est = np.zeros((t.size, len(OUTPUT_NAMES)))
+    col = OUTPUT_NAMES.index("vs_fl")
+    est[:, col] = v + wrong + hop
+    accs = np.zeros((t.size, 4))
+    accs[:, 0] = acc
+    accs[:, 1] = np.nan  # a corner with a gap keeps the filter's estimate
+    out, done = heave_channel(ObserverResult(t, est), accs, fs)
+    assert done == ["fl", "rl", "rr"]  # fr: NaN reading; rl, rr: zero acceleration
+    err = out.estimate[:, col] - v
+    after = t >= HEAVE_SETTLE_S
+    # the 0.2 Hz error and the transient go; the 12 Hz one (above the crossover) stays
+    assert HEAVE_CROSSOVER_HZ < 12.0
+    assert np.sqrt(np.mean((err - hop)[after] ** 2)) < 1e-3
+    assert np.sqrt(np.mean((err - hop) ** 2)) < 2e-3
+    np.testing.assert_array_equal(out.estimate[:, col + 1], est[:, col + 1])
