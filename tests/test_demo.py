@@ -25,7 +25,7 @@ def test_demo_builds_ingests_analyses_and_reports(tmp_path: Path) -> None:
     assert report.pdf.stat().st_size > 10_000
     names = {p.stem for p in report.tables}
     assert {"table6", "table4", "table4-ideal", "table3", "table3-ideal", "fig5", "fig8"} <= names
-    assert {"observer", "replay_open_loop", "replay_closed_loop"} <= names
+    assert {"observer", "observer_detail", "replay_open_loop", "replay_closed_loop"} <= names
     html = report.html.read_text()
     for needle in ("Table 6", "Table 4", "Table 3", "Fig. 8", "Provenance"):
         assert needle in html
@@ -37,6 +37,14 @@ def test_demo_builds_ingests_analyses_and_reports(tmp_path: Path) -> None:
     assert len(lines) == 2
     stats = pd.read_csv(report.out_dir / "tables" / "statistics.csv")
     assert verdict_mismatches(lines, stats) == []
+
+    # the observer against the campaign's truth: Er >= 90 % on sprung and unsprung velocity,
+    # mean over each controller's runs (issue 15's target), every quantity listed per corner
+    obs = pd.read_csv(report.out_dir / "tables" / "observer_by_controller.csv")
+    vel = obs[obs["quantity"].isin(["sprung velocity", "unsprung velocity"])]
+    assert len(vel) == 6
+    assert (vel["Er mean over runs [%]"] >= 90.0).all(), vel.to_string()
+    assert {"er_fl", "er_fr", "er_rl", "er_rr", "Er 5-15 Hz [%]"} <= set(obs.columns)
 
     # Table 4's passive row is a plain simulation of the paper preset (one seed here):
     # recompute it independently and compare with the CSV the report wrote.
