@@ -43,8 +43,8 @@ def test_demo_builds_ingests_analyses_and_reports(tmp_path: Path) -> None:
     obs = pd.read_csv(report.out_dir / "tables" / "observer_by_controller.csv")
     vel = obs[obs["quantity"].isin(["sprung velocity", "unsprung velocity"])]
     assert len(vel) == 6
-    assert (vel["Er mean over runs [%]"] >= 90.0).all(), vel.to_string()
-    assert {"er_fl", "er_fr", "er_rl", "er_rr", "Er 5-15 Hz [%]"} <= set(obs.columns)
+    assert (vel["er_pct"] >= 90.0).all(), vel.to_string()
+    assert {"er_fl", "er_fr", "er_rl", "er_rr", "er_wheel_band_pct"} <= set(obs.columns)
 
     # Table 4's passive row is a plain simulation of the paper preset (one seed here):
     # recompute it independently and compare with the CSV the report wrote.

@@ -508,18 +508,24 @@ def _observer_detail_tables(detail: pd.DataFrame) -> tuple[TableBlock, ...]:
     by_ctrl.insert(0, "n_runs", grouped.size())
     by_ctrl = by_ctrl.reset_index().rename(
         columns={
-            "er_pct": "Er mean over runs [%]",
-            "er_min_pct": "worst corner of any run [%]",
-            "body_band_er_pct": "Er 0.5-4 Hz [%]",
-            "wheel_band_er_pct": "Er 5-15 Hz [%]",
+            "er_min_pct": "er_worst_pct",
+            "body_band_er_pct": "er_body_band_pct",
+            "wheel_band_er_pct": "er_wheel_band_pct",
         }
     )
+    # printed: the per-run rows below target, narrow enough for portrait (the run id names
+    # the controller; the corners are in the CSV and the HTML)
+    short = ["run", "quantity", "er_pct", "er_min_pct", "body_band_er_pct", "wheel_band_er_pct"]
+    printed = (low if not low.empty else worst)[[c for c in short if c in detail.columns]]
     return (
         TableBlock.from_frame(
             "observer_by_controller",
             by_ctrl,
             title="Observer tracking index Er per controller and estimated quantity",
-            caption="er_fl .. er_rr: Er of each corner, mean over the controller's runs.",
+            caption="Er [%] of Eq. (9): er_pct mean over the controller's runs and corners; "
+            "er_worst_pct the worst corner of any run; er_fl .. er_rr each corner's mean over "
+            "the runs; band-limited Er in the body band 0.5-4 Hz and the wheel-hop band "
+            "5-15 Hz.",
             float_format="{:.1f}",
             wide=True,
             key_columns=("controller", "quantity"),
@@ -531,7 +537,7 @@ def _observer_detail_tables(detail: pd.DataFrame) -> tuple[TableBlock, ...]:
             float_format="{:.1f}",
             wide=True,
             run_column="run",
-            print_frame=low if not low.empty else worst,
+            print_frame=printed,
             print_note=(
                 f"{len(low)} run-quantity pairs of the sprung and unsprung velocity below "
                 f"{OBSERVER_TARGET_PCT:.0f} % (printed"
