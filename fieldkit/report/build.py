@@ -517,6 +517,7 @@ def _observer_detail_tables(detail: pd.DataFrame) -> tuple[TableBlock, ...]:
     # the controller; the corners are in the CSV and the HTML)
     short = ["run", "quantity", "er_pct", "er_min_pct", "body_band_er_pct", "wheel_band_er_pct"]
     printed = (low if not low.empty else worst)[[c for c in short if c in detail.columns]]
+    by_ctrl_printed = by_ctrl[by_ctrl["quantity"].isin(["sprung velocity", "unsprung velocity"])]
     return (
         TableBlock.from_frame(
             "observer_by_controller",
@@ -529,6 +530,9 @@ def _observer_detail_tables(detail: pd.DataFrame) -> tuple[TableBlock, ...]:
             float_format="{:.1f}",
             wide=True,
             key_columns=("controller", "quantity"),
+            print_frame=by_ctrl_printed,
+            print_note="Printed: the sprung and unsprung velocity; every estimated quantity "
+            "in tables/observer_by_controller.csv and the HTML.",
         ),
         TableBlock.from_frame(
             "observer_detail",
@@ -575,16 +579,13 @@ def checks_section(
         "Observer and controller replay",
         paragraphs=(
             (
-                "Observer on every usable run: the best one its sensors support, stated per run "
-                "in the column 'observer' - the extended Kalman filter on the Eq. (1) strut and "
-                "the valve's oil charging where the chamber pressures and another strut sensor "
-                "group are usable, else the linear Kalman filter (Sec. 2.2.1) on the corner "
-                "accelerometers and gyros. Offline, the sprung velocity below 4 Hz comes from "
-                "the integrated strut-top accelerometer (docs/control.md). Where the campaign "
-                "holds ground truth (a synthetic campaign), the tracking index Er of Eq. (9) is "
-                "given per corner and estimated quantity, with band-limited Er (body band "
-                "0.5-4 Hz, wheel-hop band 5-15 Hz) so a good Er cannot hide a bad wheel-hop "
-                "estimate; the first second of each run is left out."
+                "Observer: per run the best one its sensors support (column 'observer'): the "
+                "extended Kalman filter on the Eq. (1) strut and the valve's oil charging where "
+                "the pressures and another strut sensor group are usable, else the linear "
+                "Kalman filter (Sec. 2.2.1); offline, the sprung velocity below 4 Hz from the "
+                "integrated strut-top accelerometer (docs/control.md). With ground truth, Er of "
+                "Eq. (9) per corner and quantity, and band-limited (0.5-4 Hz, 5-15 Hz); the "
+                "first second of each run left out."
             ),
             (
                 "Open-loop replay: each active run's recorded sensor streams fed through the "
