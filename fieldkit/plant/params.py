@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field, replace
 
 from fieldkit.core.errors import ParameterError, unknown_name
+from fieldkit.plant.field import FieldEffects
 
 G_MPS2 = 9.81
 """Gravitational acceleration [m/s^2] (the paper's value is not printed; 9.81 is the
@@ -428,6 +429,8 @@ class PlantParams:
     """Body, wheels and tyres."""
     actuator: ActuatorParams = field(default_factory=ActuatorParams)
     """The active valve-cylinder of each corner."""
+    field_effects: FieldEffects = field(default_factory=FieldEffects)
+    """What a field vehicle adds to the design model (all zero: none)."""
     name: str = "custom"
     """Preset name, carried into result metadata."""
     description: str = ""

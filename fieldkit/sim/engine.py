@@ -47,6 +47,19 @@ from fieldkit.plant.actuator import (
     port_pressure,
     spool_step,
 )
+from fieldkit.plant.field import (
+    FP_COULOMB,
+    FP_DEADBAND,
+    FP_DELAY_STEPS,
+    FP_PUMP_FLOW,
+    FP_PUMP_LAYOUT,
+    FP_VISCOUS,
+    FP_VS,
+    pack_field,
+    pump_section,
+    seal_friction,
+    spool_deadband,
+)
 from fieldkit.plant.params import PlantParams
 from fieldkit.plant.road.inputs import WheelInputs
 from fieldkit.plant.strut import (
@@ -68,8 +81,9 @@ BP_F0 = 19  # 4 static strut loads [N]
 N_BP = 23
 
 # indices into the per-evaluation force scratch array (rows of corner quantities)
-_FS, _FT, _FA, _DR, _FQ = 0, 1, 2, 3, 4  # strut, tyre, active force; defl rate; valve flow
-N_FRC = 5
+# strut, tyre, active force; defl rate; valve flow; seal friction
+_FS, _FT, _FA, _DR, _FQ, _FF = 0, 1, 2, 3, 4, 5
+N_FRC = 6
 N_X = 18
 """Length of the integrated state: the 14 of ``STATE_NAMES`` and the four ``x_p`` [m]."""
 
@@ -109,16 +123,47 @@ def _deriv(
     bp: Packed,
     sp: Packed,
     ap: Packed,
+    fp: Packed,
     xdot: np.ndarray,
     frc: np.ndarray,
 ) -> None:
     """Right-hand side of the 7-DOF plant and the valve displacements at ``t_k + w*dt``;
     fills ``xdot`` (N_X) and ``frc`` (N_FRC, 4). ``x`` holds the N_X states. The road height
     is interpolated between samples ``k`` and ``k+1`` (``w`` in [0, 1]); its rate is the
-    slope ``qd[k]`` of that interval."""
+    slope ``qd[k]`` of that interval. ``fp`` holds the field effects
+    (:mod:`fieldkit.plant.field`): seal friction, the spool's deadband and the pump, whose
+    sections' flow their lift valves share (each lift flow scaled by
+    ``min(1, Q_section / the section's lift demand)``)."""
     k1 = min(k + 1, q.shape[0] - 1)
     zb, ph, th = x[0], x[1], x[2]
     vzb, vph, vth = x[7], x[8], x[9]
+    if act_kind != ACT_IDEAL:
+        # the valves' flows first: the lift valves of one pump section share its flow
+        layout = int(fp[FP_PUMP_LAYOUT])
+        demand_a = 0.0  # section a: all four (shared), the front axle or the left side
+        demand_b = 0.0  # section b: the rear axle or the right side
+        for i in range(4):
+            p, r = bp[BP_P + i], bp[BP_R + i]
+            defl = zb + p * ph + r * th - x[3 + i]
+            drate = vzb + p * vph + r * vth - x[10 + i]
+            s_eff = s[i] if fp[FP_DEADBAND] == 0.0 else spool_deadband(s[i], fp[FP_DEADBAND])
+            flow = (
+                0.0
+                if s_eff == 0.0
+                else port_flow(s_eff, x[14 + i] - defl, -drate, bp[BP_F0 + i], sp, ap)
+            )
+            frc[_FQ, i] = flow
+            if pump_section(layout, i) == 0:
+                demand_a += max(flow, 0.0)
+            else:
+                demand_b += max(flow, 0.0)
+        q_pump = fp[FP_PUMP_FLOW]
+        if q_pump > 0.0:
+            share_a = q_pump / demand_a if demand_a > q_pump else 1.0
+            share_b = q_pump / demand_b if demand_b > q_pump else 1.0
+            for i in range(4):
+                if frc[_FQ, i] > 0.0:
+                    frc[_FQ, i] *= share_a if pump_section(layout, i) == 0 else share_b
     sum_f = 0.0
     sum_p = 0.0
     sum_r = 0.0
@@ -128,6 +173,8 @@ def _deriv(
         drate = vzb + p * vph + r * vth - x[10 + i]
         f_eq1 = strut_force_dynamic(-defl, -drate, sp)  # Eq. (1), xL = -defl
         f_s = f_eq1 + end_stop_force(-defl, sp)  # the passive strut, end stops included
+        # seal friction: between rod and cylinder, so not part of the chamber pressure
+        f_fr = seal_friction(-drate, fp[FP_COULOMB], fp[FP_VISCOUS], fp[FP_VS])
         if act_kind == ACT_IDEAL:
             f_a = f_cmd[i]
             flow = 0.0
@@ -136,9 +183,7 @@ def _deriv(
             # Eq. (6): the valve flow charges the strut; the oil compresses the gas and
             # (lam = 1) passes the Eq. (1) losses with the piston's own flow
             x_p = x[14 + i]
-            flow = (
-                0.0 if s[i] == 0.0 else port_flow(s[i], x_p - defl, -drate, bp[BP_F0 + i], sp, ap)
-            )
+            flow = frc[_FQ, i]
             v_p = flow / ap[AP_AREA]
             xdot[14 + i] = v_p
             if flow == 0.0 and x_p == 0.0:
@@ -151,7 +196,7 @@ def _deriv(
         q_i = q[k, i] + w * (q[k1, i] - q[k, i])
         t_dyn = -bp[BP_KT] * (x[3 + i] - q_i) - bp[BP_CT] * (x[10 + i] - qd[k, i])
         t_dyn = max(t_dyn, -bp[BP_T0 + i])  # lift-off: the tyre cannot pull
-        tot = f_s + f_a
+        tot = f_s + f_a + f_fr
         sum_f += tot
         sum_p += p * tot
         sum_r += r * tot
@@ -161,6 +206,7 @@ def _deriv(
         frc[_FA, i] = f_a
         frc[_DR, i] = drate
         frc[_FQ, i] = flow
+        frc[_FF, i] = f_fr
     for j in range(7):
         xdot[j] = x[7 + j]
     xdot[7] = sum_f / bp[BP_M]  # Eq. (2)
@@ -191,6 +237,7 @@ def _run(
     bp: Packed,
     sp: Packed,
     ap: Packed,
+    fp: Packed,
     out_x: np.ndarray,
     out_acc: np.ndarray,
     out_fs: np.ndarray,
@@ -201,10 +248,15 @@ def _run(
     out_flow: np.ndarray,
     out_xp: np.ndarray,
     out_d: np.ndarray,
+    out_scmd: np.ndarray,
+    out_ff: np.ndarray,
 ) -> int:
     """The whole simulation loop over the N_X-state ``x`` (zeros at rest). Returns -1 on
     success or the index of the first sample at which the state stopped being finite.
-    ``bp``, ``sp``, ``ap`` may be arrays or (faster, see :func:`simulate`) tuples."""
+    ``bp``, ``sp``, ``ap``, ``fp`` may be arrays or (faster, see :func:`simulate`) tuples.
+    The spool commands the driver issues at the control ticks reach the spool
+    ``fp[FP_DELAY_STEPS]`` steps later (the valve latency; a fraction of a step blends the
+    commands of the two steps either side, so the latency acts continuously)."""
     n = q.shape[0]
     has_noise = noise.shape[0] > 0
     k1 = np.zeros(N_X)
@@ -215,16 +267,21 @@ def _run(
     frc = np.zeros((N_FRC, 4))
     f_cmd = np.zeros(4)
     s = np.zeros(4)
-    s_cmd = np.zeros(4)
+    s_cmd = np.zeros(4)  # the driver's spool command as issued (what the logger records)
+    s_tgt = np.zeros(4)  # the command the spool follows, ``delay`` steps later
     s_h = np.zeros(4)
     u = np.zeros(4)
     d = np.zeros(N_D)
     y = np.zeros(N_Y)
     dt_ctrl = dt * n_sub
+    delay = math.floor(fp[FP_DELAY_STEPS])  # whole steps of the latency
+    frac = fp[FP_DELAY_STEPS] - delay  # and its fraction: linear between two steps
+    n_buf = (delay + 1) // n_sub + 2  # ticks a delayed command may lag behind the current one
+    s_buf = np.zeros((n_buf, 4))
     tick = 0
     for k in range(n):
         # stage 1 at t_k (with the command held from the previous tick)
-        _deriv(x, q, qd, k, 0.0, act_kind, f_cmd, s, bp, sp, ap, k1, frc)
+        _deriv(x, q, qd, k, 0.0, act_kind, f_cmd, s, bp, sp, ap, fp, k1, frc)
         if k % n_sub == 0:
             # what the sensors see now (the previous command still acts)
             xdot = k1
@@ -254,10 +311,22 @@ def _run(
                     p, r = bp[BP_P + i], bp[BP_R + i]
                     x_l = -(x[0] + p * x[1] + r * x[2] - x[3 + i])
                     s_cmd[i] = driver_command(u[i], x_l, -frc[_DR, i], x[14 + i], sp, ap)
+                    s_buf[tick % n_buf, i] = s_cmd[i]
                 f_cmd[i] = u[i]
             if changed:  # the ideal actuator acts at once: stage 1 with the new force
-                _deriv(x, q, qd, k, 0.0, act_kind, f_cmd, s, bp, sp, ap, k1, frc)
+                _deriv(x, q, qd, k, 0.0, act_kind, f_cmd, s, bp, sp, ap, fp, k1, frc)
             tick += 1
+        if delay == 0 and frac == 0.0:
+            for i in range(4):
+                s_tgt[i] = s_cmd[i]
+        else:
+            # the command issued delay (+ frac) steps ago; 0 before the first one
+            ja = ((k - delay) // n_sub) % n_buf
+            jb = ((k - delay - 1) // n_sub) % n_buf
+            for i in range(4):
+                a = s_buf[ja, i] if k >= delay else 0.0
+                b = s_buf[jb, i] if k >= delay + 1 else 0.0
+                s_tgt[i] = a + frac * (b - a)
         for j in range(14):
             out_x[k, j] = x[j]
         for j in range(7):
@@ -268,6 +337,8 @@ def _run(
             out_fa[k, i] = frc[_FA, i]
             out_fcmd[k, i] = f_cmd[i]
             out_s[k, i] = s[i]
+            out_scmd[k, i] = s_cmd[i]
+            out_ff[k, i] = frc[_FF, i]
             out_xp[k, i] = x[14 + i]
             if act_kind == ACT_IDEAL:
                 # the flow an ideal cylinder on the rodless side would need to follow
@@ -278,17 +349,17 @@ def _run(
             out_d[k, j] = d[j]
         if k == n - 1:
             break
-        _lagged(s, s_cmd, 0.5 * dt, ap, s_h)
+        _lagged(s, s_tgt, 0.5 * dt, ap, s_h)
         for j in range(N_X):
             xt[j] = x[j] + 0.5 * dt * k1[j]
-        _deriv(xt, q, qd, k, 0.5, act_kind, f_cmd, s_h, bp, sp, ap, k2, frc)
+        _deriv(xt, q, qd, k, 0.5, act_kind, f_cmd, s_h, bp, sp, ap, fp, k2, frc)
         for j in range(N_X):
             xt[j] = x[j] + 0.5 * dt * k2[j]
-        _deriv(xt, q, qd, k, 0.5, act_kind, f_cmd, s_h, bp, sp, ap, k3, frc)
-        _lagged(s, s_cmd, dt, ap, s_h)
+        _deriv(xt, q, qd, k, 0.5, act_kind, f_cmd, s_h, bp, sp, ap, fp, k3, frc)
+        _lagged(s, s_tgt, dt, ap, s_h)
         for j in range(N_X):
             xt[j] = x[j] + dt * k3[j]
-        _deriv(xt, q, qd, k, 1.0, act_kind, f_cmd, s_h, bp, sp, ap, k4, frc)
+        _deriv(xt, q, qd, k, 1.0, act_kind, f_cmd, s_h, bp, sp, ap, fp, k4, frc)
         ok = True
         for j in range(N_X):
             x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
@@ -308,7 +379,18 @@ def _run(
 # stale caches itself before the first call.
 _CACHE = CacheGuard(
     _run,
-    (_run, _deriv, _lagged, control_step, port_flow, port_pressure, driver_command),
+    (
+        _run,
+        _deriv,
+        _lagged,
+        control_step,
+        port_flow,
+        port_pressure,
+        driver_command,
+        seal_friction,
+        spool_deadband,
+        pump_section,
+    ),
     # sim/*.py, plant/*.py (strut, actuator), control/*.py (the kernels)
     (Path(__file__).parent, Path(__file__).parents[1] / "plant", Path(kernels.__file__).parent),
     "fieldkit-engine-deps.sha256",
@@ -455,14 +537,18 @@ def simulate(
     out_flow = np.zeros((n, 4))
     out_xp = np.zeros((n, 4))
     out_d = np.zeros((n, N_D))
+    out_scmd = np.zeros((n, 4))
+    out_ff = np.zeros((n, 4))
+    fp = pack_field(plant.field_effects, fs_hz, plant.actuator.max_flow_m3ps)
     _CACHE.ensure_fresh()
     # the parameter vectors go in as tuples: values, not arrays, so the loop does no
     # reference counting on them (an atomic incref/decref pair per array per RK4 stage);
     # the compiled code indexes both the same way
     status = _run(
         np.zeros(N_X), q, qd, v, 1.0 / fs_hz, n_sub, kind, cp, cs, noise, act_kind,
-        tuple(bp.tolist()), tuple(sp.tolist()), tuple(ap.tolist()),
+        tuple(bp.tolist()), tuple(sp.tolist()), tuple(ap.tolist()), tuple(fp.tolist()),
         out_x, out_acc, out_fs, out_ft, out_fa, out_fcmd, out_s, out_flow, out_xp, out_d,
+        out_scmd, out_ff,
     )  # fmt: skip
     if status >= 0:
         raise SimulationError(
@@ -499,4 +585,6 @@ def simulate(
         piston_area_m2=plant.hps.area_rodless_m2,
         corner_lever_m=np.array(plant.sprayer.corner_lever_m),
         metadata=meta,
+        valve_command=out_scmd,
+        friction_force_n=out_ff,
     )

@@ -215,6 +215,13 @@ class SimulationResult:
     """(4, 2) pitch and roll levers of each corner [m] (Eq. 5)."""
     metadata: dict[str, Any] = field(default_factory=dict)
     """plant preset, actuator, controller description, road, seed, fs_hz."""
+    valve_command: np.ndarray | None = None
+    """(n, 4) spool command in [-1, 1] the valve driver issued (held between control
+    ticks): what the vehicle computer sends and its logger records, before the valve's
+    latency and the spool's lag; None when not simulated (then the opening stands in)."""
+    friction_force_n: np.ndarray | None = None
+    """(n, 4) seal friction on the body [N], positive up (:mod:`fieldkit.plant.field`);
+    None when not simulated. Not part of the chamber pressure."""
 
     # --- derived histories -----------------------------------------------------------
     @property
@@ -240,6 +247,14 @@ class SimulationResult:
     def valve_voltage_v(self) -> np.ndarray:
         """(n, 4) valve command [V]: magnitude on the lift valve (>0) or drop valve (<0)."""
         return np.asarray(self.valve_opening * self.max_voltage_v)
+
+    @property
+    def command_voltage_v(self) -> np.ndarray:
+        """(n, 4) valve command [V] as issued (``valve_command`` times the full command;
+        the spool opening's voltage where the command was not kept)."""
+        if self.valve_command is None:
+            return self.valve_voltage_v
+        return np.asarray(self.valve_command * self.max_voltage_v)
 
     @property
     def chamber_pressure_pa(self) -> np.ndarray:

@@ -68,6 +68,7 @@ def _nonlinear_rhs(x: np.ndarray, q: np.ndarray, qd: np.ndarray, f: np.ndarray) 
         engine.pack_body(p),
         pack_strut(p.hps),
         pack_actuator(p.actuator, p.hps),
+        engine.pack_field(p.field_effects, 1000.0, p.actuator.max_flow_m3ps),
         out,
         np.zeros((engine.N_FRC, 4)),
     )

@@ -222,13 +222,14 @@ def _held_spool_run(s_hold: float, t_open_s: float, t_end_s: float) -> tuple[np.
 
     bp, sp = engine.pack_body(PAPER), pack_strut(PAPER.hps)
     ap = pack_actuator(PAPER.actuator, PAPER.hps)
+    fp = engine.pack_field(PAPER.field_effects, 1000.0, PAPER.actuator.max_flow_m3ps)
     z = np.zeros((2, 4))
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
         out = np.zeros(engine.N_X)
         s = np.full(4, s_hold if t < t_open_s else 0.0)
         frc = np.zeros((engine.N_FRC, 4))
-        engine._deriv(x, z, z, 0, 0.0, ACT_VALVE, np.zeros(4), s, bp, sp, ap, out, frc)
+        engine._deriv(x, z, z, 0, 0.0, ACT_VALVE, np.zeros(4), s, bp, sp, ap, fp, out, frc)
         return out
 
     kw = {"rtol": 1e-9, "atol": 1e-12, "max_step": 2e-3}
