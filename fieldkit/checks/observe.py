@@ -14,7 +14,7 @@ these defaults: ``docs/checks.md``.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,11 +27,12 @@ from fieldkit.control.observer_nonlinear import (
     NonlinearTuning,
     SensorBias,
     SensorFilter,
+    spool_from_command,
 )
 from fieldkit.control.observer_result import OUTPUT_NAMES, ObserverResult
 from fieldkit.core import signals as sig
 from fieldkit.core.errors import AnalysisError, ParameterError
-from fieldkit.core.run import Run
+from fieldkit.core.run import VALVE_LOG_KEY, QualityFlag, Run
 from fieldkit.core.signals import CORNERS
 from fieldkit.plant.params import PlantParams
 from fieldkit.plant.strut import strut_force
@@ -77,6 +78,17 @@ the integrated corner accelerometers instead of the filter (zero-phase 2nd-order
 HEAVE_SETTLE_S = 3.0
 """Start interval [s] kept out of :func:`heave_channel`'s integration constant (the
 filter's own start transient)."""
+DAQ_GROUPS = ("corner_acc", "defl", "pressure")
+"""Observer sensor groups the DAQ samples (Table 5's analog strut sensors): a dropout of
+its stream takes them all at once."""
+LINE_TOLERANCE = 1e-9
+"""Second difference of a channel, relative to its largest magnitude, below which three
+samples lie on one straight line: the line ingest bridges a dropout with (its rounding is
+near 1e-15; a sensor's noise and quantisation are far above 1e-9)."""
+DROPOUT_GUARD_S = 0.1
+"""Time [s] added on each side of a located bridge when the run does not state how long
+its DAQ stream was missing (the reach of the resampler's filter, which mixes the bridge
+into the samples beside it)."""
 
 
 def channel_array(run: Run, name: str, *, gaps: str = "error") -> np.ndarray:
@@ -245,16 +257,19 @@ def truth_outputs(
     return out
 
 
-def flagged_groups(run: Run) -> set[str]:
+def flagged_groups(run: Run, *, bridged: bool = False) -> set[str]:
     """Observer sensor groups with an error quality flag on one of their channels (raw DAQ
     names ``acc_*``, ``disp_*``, ``press_*``, derived ``corner_acc_*``, ``defl_*``,
     ``pressure_*``, the IMU's ``pitch_rate`` / ``roll_rate`` / ``/imu``, the DAQ's topic
     ``/daq/...`` for all its strut sensors). Warnings, such as
     a few saturated samples, leave the group in: the nonlinear observer skips the clipped
-    readings."""
+    readings. With ``bridged`` the dropouts of the DAQ stream are not counted (the caller
+    marks their samples missing, :func:`dropout_bridge`)."""
     out: set[str] = set()
     for flag in run.quality:
         if flag.severity != "error":
+            continue
+        if bridged and _is_daq_dropout(flag):
             continue
         ch = flag.channel
         stem = ch.rsplit("_", 1)[0] if "_" in ch else ch
@@ -278,6 +293,92 @@ def _has(run: Run, group: str) -> bool:
     return all(name in run.data.columns for _, name in SENSOR_CHANNELS[group])
 
 
+def _is_daq_dropout(flag: QualityFlag) -> bool:
+    """An error flag saying the DAQ stream itself was missing for a while (ingest bridged
+    the gap with a straight line)."""
+    return flag.severity == "error" and flag.code == "dropout" and flag.channel.startswith("/daq")
+
+
+@dataclass(frozen=True)
+class DropoutBridge:
+    """The samples of a run its DAQ did not record, located in the run's data.
+
+    Attributes
+    ----------
+    missing
+        (N,) True where the DAQ's strut sensors (:data:`DAQ_GROUPS`) are missing: the
+        bridged stretch and the samples its resampling reached.
+    stated_s
+        Time the DAQ stream was missing [s], as ingest stated it (the run's timing
+        metadata), else the located stretches' length.
+    masked_s
+        Time marked missing [s].
+    """
+
+    missing: np.ndarray
+    stated_s: float
+    masked_s: float
+
+
+def _line_cores(x: np.ndarray, min_len: int) -> list[tuple[int, int]]:
+    """Stretches ``[a, b)`` of samples that lie, in every column of ``x`` (N, k) at once,
+    on the straight line through their neighbours (:data:`LINE_TOLERANCE`), at least
+    ``min_len`` long."""
+    scale = np.max(np.abs(x), axis=0)
+    d2 = np.abs(x[2:] - 2.0 * x[1:-1] + x[:-2])
+    line = np.zeros(x.shape[0], dtype=bool)
+    line[1:-1] = np.all(d2 <= LINE_TOLERANCE * np.maximum(scale, 1e-300), axis=1)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], line.astype(np.int8), [0]])))
+    return [
+        (int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a >= min_len
+    ]
+
+
+def dropout_bridge(run: Run) -> DropoutBridge | None:
+    """Where ``run``'s DAQ stream dropped out, when its error flags say it did and its data
+    shows where; None otherwise.
+
+    Ingest bridges a dropout of the DAQ stream by a straight line and flags it
+    (``dropout`` on ``/daq/...``); the bridge is a gap, not a reading. It is located where
+    every deflection and pressure channel lies on one line at once (noise and quantisation
+    never do for more than a sample or two), and widened on each side by what the
+    resampler's filter mixed into the neighbouring samples: the stated missing time less
+    the located one per stretch (:data:`DROPOUT_GUARD_S` when the run does not state
+    it). None when no stretch is found or the located ones outlast the stated time (then
+    the flag is not a bridged gap this function can place).
+    """
+    flags = [f for f in run.quality if _is_daq_dropout(f)]
+    cols = [f"{p}_{c}" for p in ("defl", "pressure") for c in CORNERS]
+    cols = [c for c in cols if c in run.data.columns]
+    if not flags or not cols:
+        return None
+    x = run.data[cols].to_numpy(dtype=np.float64)
+    if not np.all(np.isfinite(x)) or x.shape[0] < 3:
+        return None
+    fs = float(run.fs_hz)
+    cores = _line_cores(x, max(3, int(np.ceil(0.02 * fs))))
+    if not cores:
+        return None
+    located_s = sum(b - a for a, b in cores) / fs
+    timing = run.meta.extra.get("timing", {})
+    stated = [
+        timing.get(f.channel, {}).get("gap_total_s") if isinstance(timing, Mapping) else None
+        for f in flags
+    ]
+    if all(isinstance(v, int | float) for v in stated) and stated:
+        stated_s = float(sum(float(v) for v in stated if v is not None))
+        if located_s > stated_s + 2.0 / fs:
+            return None
+        widen_s = (stated_s - located_s) / len(cores)
+    else:
+        stated_s, widen_s = located_s, DROPOUT_GUARD_S
+    pad = int(np.ceil(widen_s * fs - 1e-9))
+    missing = np.zeros(x.shape[0], dtype=bool)
+    for a, b in cores:
+        missing[max(a - pad, 0) : b + pad] = True
+    return DropoutBridge(missing, stated_s, float(missing.sum()) / fs)
+
+
 def choose_observer(run: Run) -> tuple[str, tuple[str, ...], str]:
     """The best observer ``run``'s sensors support: ``(observer, sensor groups, reason)``.
 
@@ -285,8 +386,19 @@ def choose_observer(run: Run) -> tuple[str, tuple[str, ...], str]:
     Eq. (1) model against) and at least one motion sensor group; without them the linear
     filter on the corner accelerometers and gyros is the better one (its docstring: the
     deflections alone make the linear estimate worse). Missing channels and groups with an
-    error flag (:func:`flagged_groups`) are left out.
+    error flag (:func:`flagged_groups`) are left out, except for a dropout of the DAQ
+    stream that :func:`dropout_bridge` locates: the nonlinear observer predicts across its
+    samples, marked missing, and the reason says so (``"..., bridging 1.5 s of
+    dropout"``). The linear filter cannot skip samples and keeps leaving such groups out.
     """
+    bridge = dropout_bridge(run)
+    if bridge is not None:
+        bad = flagged_groups(run, bridged=True)
+        usable = [g for g in _NONLINEAR_GROUPS if _has(run, g) and g not in bad]
+        if "pressure" in usable and len(usable) > 1:
+            left = sorted(set(_NONLINEAR_GROUPS) - set(usable))
+            why = f"without {', '.join(left)} (missing or flagged)" if left else "all strut sensors"
+            return "nonlinear", tuple(usable), f"{why}, bridging {bridge.stated_s:.1f} s of dropout"
     bad = flagged_groups(run)
     usable = [g for g in _NONLINEAR_GROUPS if _has(run, g) and g not in bad]
     left = sorted(set(_NONLINEAR_GROUPS) - set(usable))
@@ -404,8 +516,11 @@ def heave_channel(
     start transient). Why: the filter's low-frequency heave (0.03-0.5 Hz) rests on the
     road model, which the accelerometers resolve to mm/s. Non-causal, hence offline only.
     ``acc_mps2`` (N, 4) are the corner accelerometers with their run mean removed
-    [m/s^2]; a corner with a non-finite reading keeps the filter's estimate. Returns the
-    result and the corners corrected.
+    [m/s^2]. Where a reading is not finite (a dropout) the filter's estimate stays; the
+    fusion runs over each finite stretch on its own (its own integration constant and
+    line), where that stretch is long enough to fit the line (four settle intervals), so
+    a gap never carries an integration error into the samples after it. Returns the result
+    and the corners corrected (in at least one stretch).
     """
     from scipy.signal import butter, sosfiltfilt
 
@@ -418,15 +533,22 @@ def heave_channel(
     est = result.estimate.copy()
     done: list[str] = []
     for i, c in enumerate(CORNERS):
-        acc = acc_mps2[:, i]
-        if not np.all(np.isfinite(acc)):
-            continue
         col = OUTPUT_NAMES.index(f"vs_{c}")
-        v_f = est[:, col]
-        diff = np.cumsum(acc) / fs_hz - v_f
-        c1, c0 = np.polyfit(t_s[settle:], diff[settle:], 1)
-        est[:, col] = v_f + sosfiltfilt(sos, diff) - (c0 + c1 * t_s)
-        done.append(c)
+        finite = np.isfinite(acc_mps2[:, i]).astype(np.int8)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], finite, [0]])))
+        fused = False
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            if b - a < 4 * settle:
+                continue  # too short a stretch to fit its line: the filter's estimate stays
+            acc = acc_mps2[a:b, i]
+            v_f = est[a:b, col]
+            tt = t_s[a:b]
+            diff = np.cumsum(acc) / fs_hz - v_f
+            c1, c0 = np.polyfit(tt[settle:], diff[settle:], 1)
+            est[a:b, col] = v_f + sosfiltfilt(sos, diff) - (c0 + c1 * tt)
+            fused = True
+        if fused:
+            done.append(c)
     return replace(result, estimate=est), done
 
 
@@ -438,6 +560,7 @@ def observe_run_nonlinear(
     truth: pd.DataFrame | str | Path | None = None,
     gaps: str = "error",
     heave: bool = True,
+    missing: np.ndarray | None = None,
 ) -> ObserverResult:
     """The nonlinear observer over a recorded run (:func:`recorded_tuning` by default).
 
@@ -445,8 +568,10 @@ def observe_run_nonlinear(
     offsets: a body that stays on the road has zero mean vertical acceleration and rates
     over a run); the valve spool is the logged valve voltage over its full scale (the
     campaign logs the valve's opening). With ``heave`` and the corner accelerometers, the
-    sprung velocities go through :func:`heave_channel`. ``meta`` states the sensors and
-    the choice.
+    sprung velocities go through :func:`heave_channel`. ``missing`` (N,) marks the samples
+    at which the DAQ's strut sensors (:data:`DAQ_GROUPS`) did not measure (a dropout,
+    :func:`dropout_bridge`): they reach the filter as missing readings, which it predicts
+    across, and stay out of the run means. ``meta`` states the sensors and the choice.
     """
     from fieldkit.plant.actuator import AP_UMAX, pack_actuator
 
@@ -454,10 +579,22 @@ def observe_run_nonlinear(
     t = run.data["t"].to_numpy(dtype=np.float64)
     groups = tuple(g for g in tun.sensors if g != "pressure")
     y = measurement_matrix(run, groups, gaps=gaps)
+    gap = None if missing is None else np.asarray(missing, dtype=bool)
+    if gap is not None:
+        if gap.shape != t.shape:
+            raise AnalysisError(
+                f"run {run.meta.run_id!r}: missing-sample mask has shape {gap.shape}, "
+                f"expected ({t.size},), one flag per sample"
+            )
+        for group in DAQ_GROUPS:
+            if group in groups:
+                for idx, _ in SENSOR_CHANNELS[group]:
+                    y[gap, idx] = np.nan
     for group in ("corner_acc", "gyro", "body_acc", "angular_acc"):
         if group in groups:
             for idx, _ in SENSOR_CHANNELS[group]:
-                y[:, idx] -= float(np.mean(y[:, idx]))
+                col = y[:, idx]
+                y[:, idx] -= float(np.mean(col) if gap is None else np.nanmean(col))
     if "pressure" in tun.sensors:
         from fieldkit.sensors.sensorset import PRESSURE_SENSOR
 
@@ -467,13 +604,20 @@ def observe_run_nonlinear(
             p = channel_array(run, f"pressure_{c}", gaps=gaps).copy()
             # a reading at the end of the range is clipped: missing there, not wrong
             p[(p >= hi - edge) | (p <= lo + edge)] = np.nan
+            if gap is not None:
+                p[gap] = np.nan
             y[:, sig.Y_PRESSURE + i] = p
     spool = np.zeros((t.size, 4))
+    logged = str(run.meta.extra.get(VALVE_LOG_KEY, "spool"))
     if tun.valve:
         umax = float(pack_actuator(plant.actuator, plant.hps)[AP_UMAX])
         for i, c in enumerate(CORNERS):
             if f"valve_cmd_{c}" in run.data.columns:
                 spool[:, i] = np.clip(channel_array(run, f"valve_cmd_{c}", gaps=gaps) / umax, -1, 1)
+        if logged == "command":
+            # the vehicle computer's command: through the spool's lag (held across gaps)
+            held = pd.DataFrame(spool).ffill().fillna(0.0).to_numpy()
+            spool = spool_from_command(held * umax, plant, 1.0 / float(run.fs_hz))
     true = truth_outputs(truth, t, plant) if truth is not None else None
     res = NonlinearObserver(plant, tun, 1.0 / run.fs_hz).run(
         y, None, spool, truth=true, t0_s=float(t[0])
@@ -488,7 +632,9 @@ def observe_run_nonlinear(
         "controller": run.meta.controller,
         "plant": plant.name,
         "heave_channel": fused,
-        "force_input": "valve oil states (spool from the logged valve voltage)"
+        "missing_s": 0.0 if gap is None else float(gap.sum()) / float(run.fs_hz),
+        "force_input": "valve oil states (spool from the logged valve "
+        + ("command through the spool's lag)" if logged == "command" else "opening)")
         if tun.valve
         else "none (passive)",
         "channels": [name for g in groups for _, name in SENSOR_CHANNELS[g]]
@@ -536,7 +682,8 @@ def observe_run(
         ``"linear"`` (this function's filter), ``"nonlinear"``
         (:func:`observe_run_nonlinear` with :func:`recorded_tuning`; ``tuning``, ``filter``
         and ``force`` do not apply) or ``"auto"`` (:func:`choose_observer`); the choice and
-        its reason go into ``meta["observer"]``.
+        its reason go into ``meta["observer"]``. The nonlinear observer predicts across a
+        DAQ dropout that :func:`dropout_bridge` locates (its samples marked missing).
 
     Returns
     -------
@@ -560,11 +707,19 @@ def observe_run(
     if observer != "linear":
         kind, groups, why = choose_observer(run)
         if observer == "nonlinear" or kind == "nonlinear":
+            bridge = dropout_bridge(run)
             if kind != "nonlinear":  # asked for: every usable group, pressures or not
-                bad = flagged_groups(run)
+                bad = flagged_groups(run, bridged=bridge is not None)
                 groups = tuple(g for g in _NONLINEAR_GROUPS if _has(run, g) and g not in bad)
+                if bridge is not None:
+                    why = f"{why}; bridging {bridge.stated_s:.1f} s of dropout"
             res = observe_run_nonlinear(
-                run, plant, recorded_tuning(run, plant, groups), truth=truth, gaps=gaps
+                run,
+                plant,
+                recorded_tuning(run, plant, groups),
+                truth=truth,
+                gaps=gaps,
+                missing=None if bridge is None else bridge.missing,
             )
             return replace(res, meta={**res.meta, "observer": f"nonlinear ({why})"})
         tuning = replace(tuning or default_tuning(run, plant), sensors=groups)

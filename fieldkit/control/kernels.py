@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 
 from fieldkit.control.fuzzy_kernel import fuzzy_step
-from fieldkit.control.linear_kernel import lqr_step, skyhook_step
+from fieldkit.control.linear_kernel import lqr_ekf_step, lqr_step, skyhook_ekf_step, skyhook_step
 
 KIND_PASSIVE = 0
 """No active force."""
@@ -36,6 +36,10 @@ KIND_SKYHOOK = 10
 """Body-mode skyhook on the Kalman observer (fieldkit.control.linear.Skyhook)."""
 KIND_LQR = 11
 """Observer-based LQR (fieldkit.control.linear.Lqr)."""
+KIND_SKYHOOK_EKF = 12
+"""Skyhook on the extended Kalman observer (Skyhook with ``observer="nonlinear"``)."""
+KIND_LQR_EKF = 13
+"""LQR on the extended Kalman observer (Lqr with ``observer="nonlinear"``)."""
 
 
 @njit(cache=True)
@@ -59,6 +63,10 @@ def control_step(
         skyhook_step(p, s, y, u, d)
     elif kind == KIND_LQR:
         lqr_step(p, s, y, u, d)
+    elif kind == KIND_SKYHOOK_EKF:
+        skyhook_ekf_step(p, s, y, u, d)
+    elif kind == KIND_LQR_EKF:
+        lqr_ekf_step(p, s, y, u, d)
     else:  # pragma: no cover - unknown kinds are rejected in Python before the loop
         for i in range(4):
             u[i] = 0.0

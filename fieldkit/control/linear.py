@@ -1,7 +1,8 @@
 """The linear peers of the paper's controller: body-mode skyhook (Karnopp) and LQR.
 
-Both run on the Kalman observer's estimate (:mod:`fieldkit.control.observer`), stepped
-inside their compiled kernels (:mod:`fieldkit.control.linear_kernel`), and command four
+Both run on the Kalman observer's estimate (:mod:`fieldkit.control.observer`, or with
+``observer="nonlinear"`` the extended one of :mod:`fieldkit.control.observer_nonlinear`),
+stepped inside their compiled kernels (:mod:`fieldkit.control.linear_kernel`), and command four
 active forces FL..RR [N]; each may saturate its own command at ``f_max_n`` per corner. The
 skyhook law, the LQ surrogate of J (Eq. 12) and why the skyhook carries a damper
 compensation: ``docs/control.md`` ("The linear peers")."""
@@ -18,9 +19,17 @@ import scipy.linalg
 from fieldkit.control import linear_kernel as lk
 from fieldkit.control import observer_kernel as ok
 from fieldkit.control.base import Controller
-from fieldkit.control.kernels import KIND_LQR, KIND_SKYHOOK
+from fieldkit.control.kernels import KIND_LQR, KIND_LQR_EKF, KIND_SKYHOOK, KIND_SKYHOOK_EKF
 from fieldkit.control.observer import KalmanTuning, ObserverModel, discretise, pack_discrete
-from fieldkit.core.errors import ControllerError, ParameterError
+from fieldkit.control.observer_nonlinear import (
+    NonlinearModel,
+    NonlinearTuning,
+    build_nonlinear,
+    inloop_initial_state,
+    inloop_tuning,
+    pack_inloop,
+)
+from fieldkit.core.errors import ControllerError, ParameterError, unknown_name
 from fieldkit.plant.params import PlantParams
 
 
@@ -41,41 +50,87 @@ def _check_f_max(owner: str, f_max_n: float) -> None:
         raise ParameterError(f"{owner}.f_max_n = {f_max_n!r}: must be > 0 [N] (inf: no limit)")
 
 
+OBSERVERS: tuple[str, ...] = ("linear", "nonlinear")
+"""Observers a peer runs in the loop: the steady-state linear Kalman filter
+(:mod:`fieldkit.control.observer`) or the extended one whose process model carries the
+Eq. (1) strut and the valve's oil charging (:mod:`fieldkit.control.observer_nonlinear`)."""
+
+
 class _ObserverBased(Controller):
-    """Shared parts: the observer design and the kernel state."""
+    """Shared parts: the observer design and the kernel state.
+
+    The control laws are designed on the linear model (:attr:`model`) whichever observer
+    runs; with ``observer="nonlinear"`` the extended Kalman filter of :attr:`ekf_tuning`
+    (default :func:`~fieldkit.control.observer_nonlinear.inloop_tuning` of ``tuning`` and
+    ``ekf_actuator``) gives the estimate, its first states being the linear model's.
+    """
 
     def __init__(
-        self, plant: PlantParams, tuning: KalmanTuning | None, rate_hz: float, f_max_n: float
+        self,
+        plant: PlantParams,
+        tuning: KalmanTuning | None,
+        rate_hz: float,
+        f_max_n: float,
+        observer: str = "linear",
+        ekf_actuator: str = "valve",
+        ekf_tuning: NonlinearTuning | None = None,
     ) -> None:
         if not (math.isfinite(rate_hz) and rate_hz > 0.0):
             raise ParameterError(f"{type(self).__name__}: rate_hz = {rate_hz!r} must be > 0")
         _check_f_max(type(self).__name__, f_max_n)
+        if observer not in OBSERVERS:
+            raise unknown_name(f"{type(self).__name__} observer", observer, OBSERVERS)
         from fieldkit.control.observer import plant_model
 
         self.plant = plant
         self.tuning = tuning if tuning is not None else KalmanTuning()
         self.rate_hz = float(rate_hz)
         self.f_max_n = float(f_max_n)
+        self.observer = observer
         self.model: ObserverModel = plant_model(plant, self.tuning)
         self._obs_p = pack_discrete(discretise(self.model, self.tuning, 1.0 / self.rate_hz))
+        self.ekf_tuning: NonlinearTuning | None = None
+        self.ekf_model: NonlinearModel | None = None
+        if observer == "nonlinear":
+            self.ekf_tuning = (
+                ekf_tuning if ekf_tuning is not None else inloop_tuning(self.tuning, ekf_actuator)
+            )
+            self.ekf_model = build_nonlinear(plant, self.ekf_tuning, 1.0 / self.rate_hz)
+            self._ekf_p = pack_inloop(self.ekf_model)
+            self.name = f"{type(self).name}-ekf"
 
     @property
     def observer_params(self) -> np.ndarray:
-        """The packed discrete observer this controller runs (a copy)."""
-        return self._obs_p.copy()
+        """The packed discrete observer this controller runs (a copy): the linear
+        steady-state filter's, or the in-loop extended filter's (``observer="nonlinear"``)."""
+        return (self._obs_p if self.ekf_model is None else self._ekf_p).copy()
 
     def initial_state(self) -> np.ndarray:
         """Observer slice at the start of a run: at static equilibrium, no force."""
+        if self.ekf_model is not None:
+            return inloop_initial_state(self.ekf_model)
         return np.zeros(ok.observer_state_size(self._obs_p))
 
     def _describe_common(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "name": self.name,
             "rate_hz": self.rate_hz,
             "f_max_n": self.f_max_n,
             "plant": getattr(self.plant, "name", "custom"),
             "observer": asdict(self.tuning),
+            "observer_kind": self.observer,
+            "observer_filter": "linear steady-state Kalman",
         }
+        if self.ekf_tuning is not None and self.ekf_model is not None:
+            tun = self.ekf_tuning
+            oil = ", valve oil states" if tun.valve else ""
+            out["observer_filter"] = f"extended Kalman ({tun.strut} strut{oil})"
+            out["observer_nonlinear"] = {
+                **{k: v for k, v in asdict(tun).items() if k != "kalman"},
+                "n_states": self.ekf_model.n,
+                "measurements": [int(i) for i in self.ekf_model.y_index],
+            }
+        return out
 
 
 class Skyhook(_ObserverBased):
@@ -99,6 +154,16 @@ class Skyhook(_ObserverBased):
         Observer noise model (default :class:`KalmanTuning`).
     rate_hz
         Control rate [Hz].
+    observer
+        ``"linear"`` (the steady-state Kalman filter) or ``"nonlinear"`` (the extended
+        one; the controller is then called ``skyhook-ekf``), :data:`OBSERVERS`.
+    ekf_actuator
+        Actuator the extended filter models (``"valve"``: its oil states, driven by the
+        spool its own driver model makes of the command; ``"ideal"``: the command is the
+        force); unused by the linear observer and when ``ekf_tuning`` is given.
+    ekf_tuning
+        The extended filter's tuning (default
+        :func:`~fieldkit.control.observer_nonlinear.inloop_tuning`).
     """
 
     name = "skyhook"
@@ -114,6 +179,9 @@ class Skyhook(_ObserverBased):
         f_max_n: float = math.inf,
         tuning: KalmanTuning | None = None,
         rate_hz: float = 1000.0,
+        observer: str = "linear",
+        ekf_actuator: str = "valve",
+        ekf_tuning: NonlinearTuning | None = None,
     ) -> None:
         gains = {
             "c_sky_nspm": c_sky_nspm,
@@ -124,7 +192,7 @@ class Skyhook(_ObserverBased):
         for key, val in gains.items():
             if not (math.isfinite(val) and val >= 0.0):
                 raise ParameterError(f"Skyhook.{key} = {val!r}: must be finite and >= 0")
-        super().__init__(plant, tuning, rate_hz, f_max_n)
+        super().__init__(plant, tuning, rate_hz, f_max_n, observer, ekf_actuator, ekf_tuning)
         self.c_sky_nspm = float(c_sky_nspm)
         self.c_pitch_nmsprad = float(c_pitch_nmsprad)
         self.c_roll_nmsprad = float(c_roll_nmsprad)
@@ -136,7 +204,7 @@ class Skyhook(_ObserverBased):
     @property
     def kind(self) -> int:
         """Kernel kind code."""
-        return KIND_SKYHOOK
+        return KIND_SKYHOOK if self.ekf_model is None else KIND_SKYHOOK_EKF
 
     def pack(self) -> np.ndarray:
         """Parameter vector (layout ``SK_*`` of :mod:`fieldkit.control.linear_kernel`)."""
@@ -147,7 +215,7 @@ class Skyhook(_ObserverBased):
         head[lk.SK_C_CANCEL] = self.c_cancel_nspm
         head[lk.SK_F_MAX] = _f_max_packed(self.f_max_n)
         head[lk.SK_W : lk.SK_W + 12] = self.allocation.ravel()
-        return np.concatenate([head, self._obs_p])
+        return np.concatenate([head, self.observer_params])
 
     def describe(self) -> dict[str, Any]:
         """Parameters, units in the names."""
@@ -257,6 +325,9 @@ class Lqr(_ObserverBased):
         Observer noise model.
     rate_hz
         Control rate [Hz].
+    observer, ekf_actuator, ekf_tuning
+        The observer, as for :class:`Skyhook` (``"nonlinear"``: called ``lqr-ekf``; the
+        gain acts on the extended filter's first states, the linear model's).
     """
 
     name = "lqr"
@@ -269,8 +340,11 @@ class Lqr(_ObserverBased):
         f_max_n: float = math.inf,
         tuning: KalmanTuning | None = None,
         rate_hz: float = 1000.0,
+        observer: str = "linear",
+        ekf_actuator: str = "valve",
+        ekf_tuning: NonlinearTuning | None = None,
     ) -> None:
-        super().__init__(plant, tuning, rate_hz, f_max_n)
+        super().__init__(plant, tuning, rate_hz, f_max_n, observer, ekf_actuator, ekf_tuning)
         self.weights = weights if weights is not None else LqrWeights()
         q, r, nn = lqr_cost_matrices(self.model, self.weights)
         self.gain, self.riccati = lqr_gain(self.model.a, self.model.b, q, r, nn)
@@ -278,14 +352,14 @@ class Lqr(_ObserverBased):
     @property
     def kind(self) -> int:
         """Kernel kind code."""
-        return KIND_LQR
+        return KIND_LQR if self.ekf_model is None else KIND_LQR_EKF
 
     def pack(self) -> np.ndarray:
         """Parameter vector (layout ``LQ_*`` of :mod:`fieldkit.control.linear_kernel`)."""
         head = np.zeros(lk.LQ_K)
         head[lk.LQ_F_MAX] = _f_max_packed(self.f_max_n)
         head[lk.LQ_N] = float(self.model.n)
-        return np.concatenate([head, self.gain.ravel(), self._obs_p])
+        return np.concatenate([head, self.gain.ravel(), self.observer_params])
 
     def describe(self) -> dict[str, Any]:
         """Parameters (weights), units in the names."""

@@ -15,7 +15,9 @@ The linear design model of :mod:`fieldkit.control.observer` (7-DOF plant + Eq. 8
 
 With the linear strut (``strut="linear"``) and no valve it is the linear Kalman filter
 exactly. Offline: :meth:`NonlinearObserver.run`; in the loop the compiled
-:func:`observer_nonlinear_kernel.ekf_step` (one call per tick; its cost is measured in
+:func:`observer_nonlinear_kernel.inloop_step` (one
+:func:`~observer_nonlinear_kernel.ekf_step` per tick, packed by :func:`pack_inloop`, run by
+the observer-based peers of :mod:`fieldkit.control.linear`; its cost is measured in
 ``benchmarks/bench_observer.py``). Why an EKF and not filterpy's UKF: the EKF step costs
 one ``n^3`` covariance propagation, a UKF ``2n + 1`` model evaluations and the same
 propagation, and the Eq. (1) strut is smooth (C1) except at the end stops, where its
@@ -39,11 +41,12 @@ from fieldkit.control.observer import (
     steady_state_gain,
     van_loan,
 )
-from fieldkit.control.observer_kernel import N_OUT
+from fieldkit.control.observer_kernel import N_OUT, OBS_X
 from fieldkit.control.observer_result import ObserverResult
 from fieldkit.core import signals as sig
 from fieldkit.core.errors import AnalysisError, ControllerError, ParameterError, unknown_name
 from fieldkit.plant.actuator import AP_TAU, AP_UMAX, pack_actuator
+from fieldkit.plant.field import FP_PUMP_FLOW, FP_PUMP_LAYOUT, pack_field, pump_section
 from fieldkit.plant.params import PlantParams
 from fieldkit.plant.strut import pack_strut
 
@@ -503,17 +506,103 @@ def _add_biases(
     return a2, b2, g2, qc2, c2, names, prior
 
 
+def inloop_tuning(kalman: KalmanTuning, actuator: str) -> NonlinearTuning:
+    """The nonlinear observer a controller runs in the loop: ``kalman``'s road, speed and
+    sensor noise, every strut sensor the engine's measurement vector carries (strut-top
+    accelerometers, gyros, deflections, chamber pressures), the valve's oil states under
+    ``actuator == "valve"``, unfiltered and unbiased readings (the engine's are)."""
+    if actuator not in sig.ACTUATORS:
+        raise unknown_name("actuator", actuator, sig.ACTUATORS)
+    return NonlinearTuning(kalman=kalman, valve=actuator == "valve", start="rest", p0_scale=1.0)
+
+
+def pack_inloop(model: NonlinearModel) -> np.ndarray:
+    """The packed parameters of ``model`` for the compiled in-loop step
+    (:func:`observer_nonlinear_kernel.inloop_step`, layout ``IL_*`` there)."""
+    n, m = model.n, model.m
+    parts = [
+        np.array([float(n), float(m)]),
+        model.cfg,
+        model.y_index.astype(np.float64),
+        model.y_scale,
+        model.ad,
+        model.bd,
+        model.ad_s,
+        model.bd_s,
+        model.qd,
+        model.c,
+        model.d,
+        model.y0,
+        model.r,
+        model.k_ss,
+        model.geo_d,
+        model.geo_v,
+        model.xp_idx.astype(np.float64),
+        model.f0,
+        model.sp,
+        model.ap,
+        model.h,
+    ]
+    out = np.ascontiguousarray(np.concatenate([np.ravel(a) for a in parts]), dtype=np.float64)
+    if out.size != nk.inloop_packed_size(n, m):  # pragma: no cover - layout guard
+        raise ControllerError(
+            f"in-loop observer packs {out.size} values, its layout needs "
+            f"{nk.inloop_packed_size(n, m)}; fieldkit.control.observer_nonlinear_kernel and "
+            "pack_inloop disagree"
+        )
+    return out
+
+
+def inloop_initial_state(model: NonlinearModel) -> np.ndarray:
+    """The in-loop filter's slice of the controller state at the start of a run: the
+    estimate at the static equilibrium the engine starts from (zero), the covariance the
+    converged one of the linear part (``p_post``), the spool closed."""
+    n, m = model.n, model.m
+    out = np.zeros(nk.inloop_state_size(n, m))
+    at = OBS_X + n
+    out[at : at + n * n] = np.ascontiguousarray(model.p_post).ravel()
+    return out
+
+
 def spool_from_command(command_v: np.ndarray, plant: PlantParams, dt_s: float) -> np.ndarray:
-    """Spool openings [-1, 1] (N, 4) from logged valve commands [V] (N, 4): the command over
-    the full-scale voltage through the spool's first-order lag (exact for a held command)."""
+    """Effective spool openings [-1, 1] (N, 4) from logged valve commands [V] (N, 4): the
+    command over the full-scale voltage, delayed by the plant's valve latency (linear
+    between samples), through the spool's first-order lag (exact for a held command), the
+    spool's deadband, and scaled where a pump section's lift demand exceeds its flow
+    (``plant.field_effects``, :mod:`fieldkit.plant.field`; the compensated flow is
+    proportional to the opening, so scaling the opening scales the flow). With no field
+    effects: the lagged command."""
     ap = pack_actuator(plant.actuator, plant.hps)
+    fe = plant.field_effects
     cmd = np.clip(np.asarray(command_v, dtype=np.float64) / ap[AP_UMAX], -1.0, 1.0)
+    if fe.valve_latency_s > 0.0 and cmd.shape[0] > 0:
+        k = np.arange(cmd.shape[0], dtype=np.float64) - fe.valve_latency_s / dt_s
+        cmd = np.column_stack(
+            [np.interp(k, np.arange(cmd.shape[0]), cmd[:, i], left=0.0) for i in range(4)]
+        )
     decay = float(np.exp(-dt_s / ap[AP_TAU]))
     out: np.ndarray = np.empty_like(cmd)
     s = np.zeros(cmd.shape[1])
-    for k in range(cmd.shape[0]):
-        s = cmd[k] + (s - cmd[k]) * decay
-        out[k] = s
+    for k_ in range(cmd.shape[0]):
+        s = cmd[k_] + (s - cmd[k_]) * decay
+        out[k_] = s
+    if fe.valve_deadband > 0.0:
+        d = fe.valve_deadband
+        out = np.sign(out) * np.clip(np.abs(out) - d, 0.0, None) / (1.0 - d)
+    if fe.pump_shortfall > 0.0:
+        fp = pack_field(fe, 1.0 / dt_s, plant.actuator.max_flow_m3ps)
+        cap = fp[FP_PUMP_FLOW] / plant.actuator.max_flow_m3ps  # in valve openings
+        layout = int(fp[FP_PUMP_LAYOUT])
+        section = np.array([pump_section(layout, i) for i in range(4)])
+        lift = np.clip(out, 0.0, None)
+        for sec in (0, 1):
+            cols = section == sec
+            if not cols.any():
+                continue
+            demand = lift[:, cols].sum(axis=1)
+            share = np.where(demand > cap, cap / np.where(demand > 0.0, demand, 1.0), 1.0)
+            sub = out[:, cols]
+            out[:, cols] = np.where(sub > 0.0, sub * share[:, None], sub)
     return out
 
 

@@ -24,8 +24,10 @@ import math
 import numpy as np
 from numba import njit
 
-from fieldkit.plant.actuator import AP_AREA, AP_LAM, port_flow
+from fieldkit.control.observer_kernel import N_OUT, OBS_DEFL, OBS_DEFL_RATE, OBS_U, OBS_X
+from fieldkit.plant.actuator import AP_AREA, AP_LAM, AP_TAU, N_AP, driver_command, port_flow
 from fieldkit.plant.strut import (
+    N_SP,
     SP_C2_COMP,
     SP_C2_EXT,
     SP_CHARGE_FORCE,
@@ -240,7 +242,9 @@ def ekf_step(
                         fmat[i, j] = tmp[i, j]
         for i in range(ns):
             force[i] = u[i] + rr[i]
-        np.dot(ad_s, x, xn)
+        # BLAS wants contiguous operands: a no-op on the contiguous arrays the observers
+        # pass, a copy only where a caller hands in a strided view (same values either way)
+        np.dot(np.ascontiguousarray(ad_s), np.ascontiguousarray(x), xn)
         for i in range(n):
             acc = xn[i]
             for q in range(ns):
@@ -332,6 +336,7 @@ def ekf_step(
             p[j, i] = v
 
 
+@njit(cache=True)
 def work_size(n: int, m: int, ns: int) -> int:
     """Length of the scratch vector :func:`ekf_step` needs."""
     return 3 * n * n + m * n + 2 * n + m + 3 * ns + ns * n
@@ -388,3 +393,166 @@ def ekf_run(
 def empty_work(n: int, m: int, ns: int) -> np.ndarray:
     """Scratch vector for :func:`ekf_step`."""
     return np.zeros(work_size(n, m, ns))
+
+
+# --- in the loop: the EKF as a controller's observer ----------------------------------
+# Packed parameters ``pe`` of the in-loop filter (written by
+# :func:`fieldkit.control.observer_nonlinear.pack_inloop`): ``pe[IL_N] = n`` states,
+# ``pe[IL_M] = m`` measurements, the settings ``cfg`` (N_CFG) from ``IL_CFG``, then row-major
+# y_index (m), y_scale (m), Ad, Bd, Ad_s, Bd_s, Qd, C, D, y0, r, K_ss, geo_d, geo_v,
+# xp_idx (4), f0 (4), sp (N_SP), ap (N_AP), H (N_OUT, n). Its slice of the controller state
+# ``s[off:]`` starts with the linear observer's fixed layout (outputs ``OBS_VS`` ..
+# ``OBS_BODY_RATE``, ``OBS_U``, the estimate at ``OBS_X``), so a control law reads either
+# observer by the same constants; then the covariance P (n*n), the spool opening and its
+# command (4 + 4) of the filter's own valve model, the scratch of :func:`ekf_step` and the
+# per-tick inputs (m + 8).
+IL_N = 0
+"""Index of the number of states n in the packed in-loop filter."""
+IL_M = 1
+"""Index of the number of measurements m."""
+IL_CFG = 2
+"""Start of the settings vector (:data:`N_CFG` values, ``CFG_*``)."""
+_IL_NS = 4
+"""Struts (force inputs)."""
+
+
+@njit(cache=True)
+def _il_offsets(n: int, m: int) -> tuple[int, ...]:
+    """Start of each packed array of the in-loop filter, in the order of the layout, and
+    the end of the last (20 values; plain arithmetic, no allocation: called every tick)."""
+    y_index = IL_CFG + N_CFG
+    y_scale = y_index + m
+    ad = y_scale + m
+    bd = ad + n * n
+    ad_s = bd + n * 4
+    bd_s = ad_s + n * n
+    qd = bd_s + n * 4
+    c_m = qd + n * n
+    d_m = c_m + m * n
+    y0 = d_m + m * 4
+    r_var = y0 + m
+    k_ss = r_var + m
+    geo_d = k_ss + n * m
+    geo_v = geo_d + 4 * n
+    xp_idx = geo_v + 4 * n
+    f0 = xp_idx + 4
+    sp = f0 + 4
+    ap = sp + N_SP
+    h = ap + N_AP
+    end = h + N_OUT * n
+    return (y_index, y_scale, ad, bd, ad_s, bd_s, qd, c_m, d_m, y0, r_var, k_ss, geo_d,
+            geo_v, xp_idx, f0, sp, ap, h, end)  # fmt: skip
+
+
+def inloop_packed_size(n: int, m: int) -> int:
+    """Length of the packed in-loop filter of n states and m measurements."""
+    return int(_il_offsets(n, m)[-1])
+
+
+def inloop_state_size(n: int, m: int) -> int:
+    """Length of the in-loop filter's slice of the controller state."""
+    return OBS_X + n + n * n + 8 + work_size(n, m, _IL_NS) + m + 8
+
+
+@njit(cache=True, error_model="numpy", fastmath=False)
+def inloop_step(pe: np.ndarray, s: np.ndarray, off: int, y: np.ndarray) -> None:
+    """Advance the in-loop EKF by one control tick on the measurement vector ``y``
+    (layout of :mod:`fieldkit.core.signals`) and write its outputs into ``s[off:]``.
+
+    The period that ends now ran under the force recorded by :func:`inloop_set_input` at
+    the last tick (ideal actuator: a known force; valve: no force, the spool of the
+    filter's own valve model instead). That spool follows the driver's command through its
+    first-order lag; the filter takes the lag's exact mean over the period as the opening
+    held over it (the injected oil is the flow's integral, and the flow follows the
+    opening)."""
+    n = int(pe[IL_N])
+    m = int(pe[IL_M])
+    o = _il_offsets(n, m)
+    cfg = pe[IL_CFG : IL_CFG + N_CFG]
+    y_index = pe[o[0] : o[0] + m]
+    y_scale = pe[o[1] : o[1] + m]
+    ad = pe[o[2] : o[3]].reshape((n, n))
+    bd = pe[o[3] : o[4]].reshape((n, 4))
+    ad_s = pe[o[4] : o[5]].reshape((n, n))
+    bd_s = pe[o[5] : o[6]].reshape((n, 4))
+    qd = pe[o[6] : o[7]].reshape((n, n))
+    c_m = pe[o[7] : o[8]].reshape((m, n))
+    d_m = pe[o[8] : o[9]].reshape((m, 4))
+    y0 = pe[o[9] : o[10]]
+    r_var = pe[o[10] : o[11]]
+    k_ss = pe[o[11] : o[12]].reshape((n, m))
+    geo_d = pe[o[12] : o[13]].reshape((4, n))
+    geo_v = pe[o[13] : o[14]].reshape((4, n))
+    xp_idx = np.empty(4, dtype=np.int64)
+    for i in range(4):
+        xp_idx[i] = int(pe[o[14] + i])
+    f0 = pe[o[15] : o[16]]
+    sp = pe[o[16] : o[17]]
+    ap = pe[o[17] : o[18]]
+    h = pe[o[18] : o[19]].reshape((N_OUT, n))
+    x0 = off + OBS_X
+    p0 = x0 + n
+    sp0 = p0 + n * n
+    w0 = sp0 + 8
+    nw = work_size(n, m, _IL_NS)
+    i0 = w0 + nw
+    x = s[x0 : x0 + n]
+    p = s[p0 : p0 + n * n].reshape((n, n))
+    work = s[w0 : w0 + nw]
+    y_sel = s[i0 : i0 + m]
+    u_in = s[i0 + m : i0 + m + 4]
+    spool = s[i0 + m + 4 : i0 + m + 8]
+    for j in range(m):
+        y_sel[j] = y[int(y_index[j])] / y_scale[j]
+    dt = cfg[CFG_DT]
+    valve = cfg[CFG_VALVE] != 0.0
+    for i in range(4):
+        if valve:
+            s_start = s[sp0 + i]
+            s_cmd = s[sp0 + 4 + i]
+            if s_start == s_cmd:
+                spool[i] = s_cmd
+            else:
+                decay = math.exp(-dt / ap[AP_TAU])
+                spool[i] = s_cmd + (s_start - s_cmd) * ap[AP_TAU] / dt * (1.0 - decay)
+                s[sp0 + i] = s_cmd + (s_start - s_cmd) * decay
+            u_in[i] = 0.0
+        else:
+            spool[i] = 0.0
+            u_in[i] = s[off + OBS_U + i]
+    iwork = np.empty(n, dtype=np.int64)
+    ekf_step(
+        x, p, y_sel, u_in, spool, ad, bd, ad_s, bd_s, qd, c_m, d_m, y0, r_var, k_ss,
+        geo_d, geo_v, xp_idx, f0, cfg, sp, ap, work, iwork,
+    )  # fmt: skip
+    for i in range(N_OUT):
+        acc = 0.0
+        for j in range(n):
+            acc += h[i, j] * x[j]
+        s[off + i] = acc
+
+
+@njit(cache=True, error_model="numpy")
+def inloop_set_input(pe: np.ndarray, s: np.ndarray, off: int, u: np.ndarray) -> None:
+    """Record the commanded forces ``u`` [N] (FL..RR) for the coming period; under the
+    valve also the spool command the valve driver makes of them
+    (:func:`fieldkit.plant.actuator.driver_command`), evaluated at the filter's estimate
+    of the strut deflection, its rate and the charged oil, as the engine's driver does at
+    the true state."""
+    n = int(pe[IL_N])
+    m = int(pe[IL_M])
+    for i in range(4):
+        s[off + OBS_U + i] = u[i]
+    if pe[IL_CFG + CFG_VALVE] == 0.0:
+        return
+    o = _il_offsets(n, m)
+    sp = pe[o[16] : o[17]]
+    ap = pe[o[17] : o[18]]
+    x0 = off + OBS_X
+    sc0 = x0 + n + n * n + 4
+    for i in range(4):
+        ix = int(pe[o[14] + i])
+        x_p = s[x0 + ix] if ix >= 0 else 0.0
+        x_l = -s[off + OBS_DEFL + i]
+        v_l = -s[off + OBS_DEFL_RATE + i]
+        s[sc0 + i] = driver_command(u[i], x_l, v_l, x_p, sp, ap)

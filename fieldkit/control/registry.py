@@ -13,6 +13,10 @@ is tuned for one actuator model, so the actuator is part of the look-up.
 ``afsa-bp-ts-2in`` is the paper's two-input AFSA-BP&T-S: its own file where the shipped
 default is the full-state structure (:mod:`fieldkit.sim.tuning.defaults`), otherwise
 the default itself under that name.
+
+``skyhook-ekf``, ``lqr-ekf`` are the linear peers with their shipped gains on the extended
+Kalman observer (``observer="nonlinear"`` of :mod:`fieldkit.control.linear`: the Eq. (1)
+strut and, under the valve, its oil states in the filter's model).
 """
 
 from __future__ import annotations
@@ -31,7 +35,9 @@ LINEAR: tuple[str, ...] = ("skyhook", "lqr")
 """Names of the linear peers (fieldkit.control.linear)."""
 TWO_INPUT = "afsa-bp-ts-2in"
 """The paper's two-input AFSA-BP&T-S (see the module docstring)."""
-NAMES: tuple[str, ...] = ("passive", *LINEAR, *FUZZY_DEFAULTS, TWO_INPUT)
+LINEAR_EKF: tuple[str, ...] = ("skyhook-ekf", "lqr-ekf")
+"""The linear peers on the extended Kalman observer (see the module docstring)."""
+NAMES: tuple[str, ...] = ("passive", *LINEAR, *FUZZY_DEFAULTS, TWO_INPUT, *LINEAR_EKF)
 """Every controller name the registry knows."""
 
 
@@ -74,6 +80,8 @@ def get_controller(
         return ctrl if ctrl.name == name else ctrl.with_(label=name)
     if name in LINEAR:
         return _linear(name, actuator, plant)
+    if name in LINEAR_EKF:
+        return _linear(name.removesuffix("-ekf"), actuator, plant, observer="nonlinear")
     raise unknown_name("controller", name, [*NAMES, "<file>.json"])
 
 
@@ -104,11 +112,13 @@ def shipped_path(name: str, actuator: str) -> Path:
     return path
 
 
-def _linear(name: str, actuator: str, plant: PlantParams | None) -> Controller:
+def _linear(
+    name: str, actuator: str, plant: PlantParams | None, observer: str = "linear"
+) -> Controller:
     from fieldkit.control.gains import tuned_lqr, tuned_skyhook
     from fieldkit.plant.params import get_preset
 
     plant = plant if plant is not None else get_preset("paper")
     factory = tuned_skyhook if name == "skyhook" else tuned_lqr
-    ctrl: Controller = factory(plant, actuator)
+    ctrl: Controller = factory(plant, actuator, observer=observer, ekf_actuator=actuator)
     return ctrl
