@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as dt
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -237,6 +238,42 @@ class SeatPlan:
 
 
 @dataclass(frozen=True)
+class FieldVehiclePlan:
+    """``[field_vehicle]``: what the campaign's vehicle has that the design model lacks
+    (:mod:`fieldkit.plant.field`). An effect acts only when its name is in ``on``; the
+    controllers stay the design model's."""
+
+    on: tuple[str, ...] = ()
+    """Effects switched on (:data:`fieldkit.plant.field.EFFECT_NAMES`)."""
+    payload_kg: float = 0.0
+    """Mean liquid in the tank beyond the design load case [kg]."""
+    payload_sd_kg: float = 0.0
+    """Run-to-run standard deviation of it (the tank's fill level between refills) [kg]."""
+    seal_friction_n: float = 0.0
+    """Coulomb seal friction per strut [N]."""
+    seal_viscous_Nspm: float = 0.0
+    """Viscous seal friction per strut [N s/m]."""
+    tyre_stiffness_change: float = 0.0
+    """Relative change of the tyres' vertical stiffness from the design model's [-]."""
+    pump_shortfall: float = 0.0
+    """Share of its lift valves' rated flow a pump section cannot deliver [-]."""
+    pump_layout: str = "shared"
+    """How the lift valves share the pump: ``shared``, ``axle`` or ``side``
+    (:data:`fieldkit.plant.field.PUMP_LAYOUTS`)."""
+    valve_deadband: float = 0.0
+    """Spool overlap as a fraction of full opening [-]."""
+    valve_latency_s: float = 0.0
+    """Delay from the logged valve command to the spool [s]."""
+
+    def value(self, name: str) -> float:
+        """Magnitude of the effect ``name`` as simulated [its unit]: 0 when switched off."""
+        from fieldkit.plant.field import effect_info
+
+        info = effect_info(name)
+        return float(getattr(self, info.attribute)) if name in self.on else 0.0
+
+
+@dataclass(frozen=True)
 class FaultPlan:
     """One ``[[faults]]`` entry: a bad run on purpose."""
 
@@ -269,6 +306,7 @@ class CampaignPlan:
     thermal: ThermalPlan = field(default_factory=ThermalPlan)
     recording: RecordingPlan = field(default_factory=RecordingPlan)
     seat: SeatPlan = field(default_factory=SeatPlan)
+    field_vehicle: FieldVehiclePlan = field(default_factory=FieldVehiclePlan)
     faults: tuple[FaultPlan, ...] = ()
     source: str = field(default="<plan>", compare=False)
     """File the plan was read from (for messages; not written)."""
@@ -305,6 +343,7 @@ _TABLES: dict[str, type] = {
     "position": PositionPlan,
     "thermal": ThermalPlan,
     "recording": RecordingPlan,
+    "field_vehicle": FieldVehiclePlan,
 }
 
 
@@ -540,6 +579,7 @@ def _validate_plan(plan: CampaignPlan) -> None:
         f"= {sec.length_m:g} m is too short: approach, start offsets and a {r.duration_s:g} s "
         f"run at {fastest:.2f} m/s need {need:.1f} m (wheelbase and 1 m margin included)",
     )
+    _validate_field_vehicle(plan)
     seen: set[tuple[str, int, str]] = set()
     for i, f in enumerate(plan.faults):
         where = f"[[faults]] #{i} ({f.kind} on {f.controller} run {f.run})"
@@ -583,6 +623,45 @@ def _validate_plan(plan: CampaignPlan) -> None:
                 f"{where} kind",
                 f"= 'truncated' cuts an MCAP chunk; [recording] format is {rec.format!r}",
             )
+
+
+def _validate_field_vehicle(plan: CampaignPlan) -> None:
+    """``[field_vehicle]``: known effect names, each magnitude inside its physical range."""
+    from fieldkit.plant.field import EFFECT_NAMES, EFFECTS
+
+    src, fv = plan.source, plan.field_vehicle
+    for name in fv.on:
+        _check(
+            name in EFFECT_NAMES,
+            src,
+            "[field_vehicle] on",
+            f"names {name!r}, which is not an effect{suggestion(name, list(EFFECT_NAMES))}; "
+            f"valid: {', '.join(EFFECT_NAMES)}",
+        )
+    _check(len(set(fv.on)) == len(fv.on), src, "[field_vehicle] on", "repeats an effect")
+    from fieldkit.plant.field import PUMP_LAYOUTS
+
+    _check(
+        fv.pump_layout in PUMP_LAYOUTS,
+        src,
+        "[field_vehicle] pump_layout",
+        f"= {fv.pump_layout!r} is unknown; valid: {', '.join(PUMP_LAYOUTS)}",
+    )
+    for e in EFFECTS:
+        value = float(getattr(fv, e.attribute))
+        lo, hi = e.range
+        _check(
+            math.isfinite(value) and lo <= value <= hi,
+            src,
+            f"[field_vehicle] {e.attribute}",
+            f"= {value!r} is outside its physical range [{lo:g}, {hi:g}] {e.unit} ({e.source})",
+        )
+    _check(
+        math.isfinite(fv.payload_sd_kg) and 0.0 <= fv.payload_sd_kg <= 2000.0,
+        src,
+        "[field_vehicle] payload_sd_kg",
+        f"= {fv.payload_sd_kg!r} must be in [0, 2000] kg",
+    )
 
 
 # --- writing -----------------------------------------------------------------------------

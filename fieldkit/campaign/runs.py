@@ -28,6 +28,7 @@ from fieldkit.campaign.section import FieldSection
 from fieldkit.campaign.thermal import plant_at_temperature, schedule
 from fieldkit.control.base import Controller
 from fieldkit.core.units import KMH
+from fieldkit.plant.field import FieldEffects, apply_effects, effect_info
 from fieldkit.plant.params import PlantParams, get_preset
 from fieldkit.plant.road.profile import FADE_IN_S
 from fieldkit.sim.engine import simulate
@@ -218,6 +219,37 @@ class SimulatedRun:
         return (float(r[0]), float(r[1]), float(r[2]))
 
 
+def run_payload_kg(plan: CampaignPlan, spec: RunSpec) -> float:
+    """The run's payload beyond the design load case [kg]: the plan's mean plus the run's
+    own draw of the fill level (``SeedSequence([run seed, 3])``; 0 when switched off)."""
+    fv = plan.field_vehicle
+    mean = fv.value("payload")
+    if "payload" not in fv.on or fv.payload_sd_kg == 0.0:
+        return mean
+    rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 3]))
+    lo, hi = effect_info("payload").range
+    return float(np.clip(mean + fv.payload_sd_kg * rng.standard_normal(), lo, hi))
+
+
+def field_vehicle(plant: PlantParams, plan: CampaignPlan, spec: RunSpec) -> PlantParams:
+    """The run's vehicle: ``plant`` (the design model at the run's oil temperature) with the
+    plan's field effects (:mod:`fieldkit.plant.field`) and the run's payload."""
+    fv = plan.field_vehicle
+    if not fv.on:
+        return plant
+    effects = FieldEffects(
+        valve_deadband=fv.value("valve_deadband"),
+        valve_latency_s=fv.value("valve_latency"),
+        seal_friction_n=fv.value("seal_friction"),
+        seal_viscous_Nspm=fv.value("seal_viscous"),
+        pump_shortfall=fv.value("pump_shortfall"),
+        pump_layout=fv.pump_layout,
+        tyre_stiffness_change=fv.value("tyre_stiffness"),
+        payload_kg=run_payload_kg(plan, spec),
+    )
+    return apply_effects(plant, effects)
+
+
 def simulate_run(plan: CampaignPlan, spec: RunSpec) -> SimulatedRun:
     """Simulate one run's lead-in and logged window (no recording).
 
@@ -234,7 +266,9 @@ def simulate_run(plan: CampaignPlan, spec: RunSpec) -> SimulatedRun:
     rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 0]))
     v = _speed_profile(plan, spec, n, rng)
     base = get_preset(plan.sprayer.preset)
-    plant = plant_at_temperature(base, spec.oil_mean_degc, plan.thermal.reference_degc)
+    plant = field_vehicle(
+        plant_at_temperature(base, spec.oil_mean_degc, plan.thermal.reference_degc), plan, spec
+    )
     wb = plant.sprayer.wheelbase_m
     dist = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) / fs)))
     x_log0 = plan.section.approach_m + spec.start_offset_m

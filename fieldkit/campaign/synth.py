@@ -38,8 +38,9 @@ from fieldkit.campaign.thermal import temperature_curve
 from fieldkit.core.atomic import NEW_FILE_MODE, atomic_write_bytes
 from fieldkit.core.errors import FieldkitError, ParameterError, RecordingError
 from fieldkit.core.paper import TABLE6
-from fieldkit.core.run import SEAT_POSITION_KEY, SEAT_POSITION_SOURCE_KEY
+from fieldkit.core.run import SEAT_POSITION_KEY, SEAT_POSITION_SOURCE_KEY, VALVE_LOG_KEY
 from fieldkit.core.signals import BODY_SIGNALS, CORNERS, D_ALPHA1, D_ALPHA2, D_BETA, D_MODE
+from fieldkit.plant.field import EFFECTS
 from fieldkit.recording import schemas
 from fieldkit.recording.model import MessageStream, Recording
 from fieldkit.sensors import SensorTruth, sensor_set
@@ -48,6 +49,9 @@ from fieldkit.sim.result import SimulationResult
 MANIFEST = "manifest.json"
 PLAN_FILE = "campaign.toml"
 TRUTH_DIR = "truth"
+FIELD_VEHICLE_FILE = "field_vehicle.json"
+"""The field vehicle's effects, under :data:`TRUTH_DIR` (the truth the gap analysis is
+checked against)."""
 DEFAULT_WORKERS = 2
 """Processes a campaign is simulated with when none are asked for (at most one per core)."""
 EARTH_RADIUS_M = 6_371_000.0
@@ -172,7 +176,7 @@ def build_recording(plan: CampaignPlan, sim: SimulatedRun) -> tuple[Recording, d
     step = round(fs / rec_plan.command_rate_hz)
     idx = np.arange(w.start, w.stop, step)
     log, stamp = _times(spec.start_time_ns, idx.size, rec_plan.command_rate_hz)
-    volts = res.valve_voltage_v[idx]
+    volts = res.command_voltage_v[idx]  # what the vehicle computer sent the valve drivers
     streams["/control/command"] = MessageStream(
         "/control/command", schemas.VALVE_COMMAND, log, stamp,
         {"lift_v": sset.command_volts(np.clip(volts, 0.0, None)),
@@ -259,6 +263,7 @@ def build_recording(plan: CampaignPlan, sim: SimulatedRun) -> tuple[Recording, d
         "synthetic": True,
         "fieldkit_version": __version__,
         "displacement_static_m": sset.displacement_static_m,
+        VALVE_LOG_KEY: "command",
     }
     if plan.seat.position_m is not None:  # the plan's [seat]; ingest parses it into extra
         meta[SEAT_POSITION_KEY] = json.dumps(list(plan.seat.position_m))
@@ -356,6 +361,7 @@ def run_one(
         "oil_end_degc": _round(spec.oil_end_degc),
         "oil_mean_degc": _round(spec.oil_mean_degc),
         "gas_pressure_pa": _round(hps.gas_pressure_pa),
+        "payload_kg": _round(sim.plant.field_effects.payload_kg),
         "oil_density_kgpm3": _round(hps.oil_density_kgpm3),
         "rms_body_acc_mps2": _round(rms[0]),
         "rms_pitch_acc_radps2": _round(rms[1]),
@@ -484,7 +490,46 @@ def write_manifest(
     }
     text = json.dumps(manifest, indent=1, sort_keys=True) + "\n"
     atomic_write_bytes(out / MANIFEST, text.encode("utf-8"), durable=False, mode=NEW_FILE_MODE)
+    write_field_vehicle(plan, out / TRUTH_DIR / FIELD_VEHICLE_FILE, ordered)
     return CampaignSummary(out, plan, tuple(ordered), seconds)
+
+
+def field_vehicle_truth(
+    plan: CampaignPlan, entries: Sequence[dict[str, Any]] = ()
+) -> dict[str, Any]:
+    """The campaign's field vehicle as ``truth/field_vehicle.json`` states it: per effect
+    of :data:`fieldkit.plant.field.EFFECTS` its value (0 when switched off; the payload's
+    mean over the runs in ``entries`` when they carry one), unit, physical range, source
+    and whether it is on; the run-to-run spread of the payload [kg] and the pump's layout."""
+    fv = plan.field_vehicle
+    effects: dict[str, Any] = {}
+    for e in EFFECTS:
+        value = fv.value(e.name)
+        if e.name == "payload":
+            per_run = [float(x["payload_kg"]) for x in entries if "payload_kg" in x]
+            if per_run and e.name in fv.on:
+                value = float(np.mean(per_run))
+        effects[e.name] = {
+            "value": _round(value),
+            "unit": e.unit,
+            "range": list(e.range),
+            "source": e.source,
+            "on": e.name in fv.on,
+        }
+    return {
+        "effects": effects,
+        "payload_sd_kg": fv.payload_sd_kg if "payload" in fv.on else 0.0,
+        "pump_layout": fv.pump_layout,
+    }
+
+
+def write_field_vehicle(
+    plan: CampaignPlan, path: Path, entries: Sequence[dict[str, Any]] = ()
+) -> None:
+    """Write :func:`field_vehicle_truth` to ``path`` atomically."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(field_vehicle_truth(plan, entries), indent=1, sort_keys=True) + "\n"
+    atomic_write_bytes(path, text.encode("utf-8"), durable=False, mode=NEW_FILE_MODE)
 
 
 def _section_text(plan: CampaignPlan) -> str:

@@ -18,6 +18,8 @@ import pandas as pd
 
 from fieldkit.core.errors import FieldkitError
 from fieldkit.core.executor import map_runs
+from fieldkit.core.run import VALVE_LOG_KEY
+from fieldkit.plant.field import FieldEffects, apply_effects
 from fieldkit.plant.params import get_preset
 from fieldkit.store.runstore import RunStore, worker_store
 
@@ -126,7 +128,8 @@ def replay_row(run: Run, plant: PlantParams, actuator: str) -> dict[str, object]
 
     row: dict[str, object] = {"run": run.meta.run_id, "controller": run.meta.controller}
     try:
-        rep = replay_open_loop(run, run.meta.controller, plant, actuator=actuator)
+        logged = str(run.meta.extra.get(VALVE_LOG_KEY, "spool"))
+        rep = replay_open_loop(run, run.meta.controller, plant, actuator=actuator, logged=logged)
         agree = rep.agreement()
         for col in agree.columns:
             row[f"mean_{col}"] = float(agree[col].to_numpy()[-1])  # the "mean" row
@@ -168,7 +171,9 @@ class CheckItem:
     run: Run | None = None
     observer: str = "auto"
     """Observer of the observer check (``fieldkit.checks.observe.OBSERVERS``)."""
-    """The run itself when it comes from no store (None: read it from the store)."""
+    vehicle: FieldEffects | None = None
+    """Field effects the observer's plant carries (identified from the recordings,
+    :mod:`fieldkit.checks.identify`); None: the design model."""
 
     def __str__(self) -> str:
         return f"{self.check} check of run {self.run_id}"
@@ -180,7 +185,12 @@ def check_task(item: CheckItem) -> dict[str, object]:
     run = item.run if item.run is not None else worker_store(str(item.store_root)).get(item.run_id)
     plant = get_preset(item.plant_preset)
     if item.check == "observer":
-        return observer_row(run, plant, Path(item.truth) if item.truth else None, item.observer)
+        obs_plant = plant if item.vehicle is None else apply_effects(plant, item.vehicle)
+        row = observer_row(run, obs_plant, Path(item.truth) if item.truth else None, item.observer)
+        row["observer_plant"] = (
+            "design model" if item.vehicle is None else "design model + identified field effects"
+        )
+        return row
     return replay_row(run, plant, item.actuator)
 
 
@@ -194,6 +204,7 @@ def checks_on(
     actuator: str = "valve",
     truth: dict[str, str] | None = None,
     observer: str = "auto",
+    vehicle: FieldEffects | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The report's observer and open-loop replay checks, one task per run, in run order:
     the observer table and the replay table of :func:`run_checks`.
@@ -209,7 +220,15 @@ def checks_on(
 
     def item(run_id: str, check: str, truth_file: str | None) -> CheckItem:
         return CheckItem(
-            root, run_id, check, plant_preset, actuator, truth_file, held.get(run_id), observer
+            root,
+            run_id,
+            check,
+            plant_preset,
+            actuator,
+            truth_file,
+            held.get(run_id),
+            observer,
+            vehicle,
         )
 
     items = [item(r, "observer", (truth or {}).get(r)) for r in observer_ids]
@@ -241,6 +260,7 @@ def run_checks(
     executor: Executor | None = None,
     store: RunStore | None = None,
     observer: str = "auto",
+    vehicle: FieldEffects | None = None,
 ) -> RunChecks:
     """All three checks over a campaign's runs.
 
@@ -266,6 +286,9 @@ def run_checks(
     observer
         Observer of the observer check: ``"linear"``, ``"nonlinear"`` or ``"auto"`` (the
         best each run's sensors support, stated per row; ``fieldkit.checks.observe``).
+    vehicle
+        Field effects identified from the recordings that the observer's plant carries
+        (:func:`fieldkit.checks.identify.identify_effects`); None: the design model.
     """
     plant = get_preset(plant_preset)
     usable = [r for r in runs if r.usable]
@@ -279,6 +302,7 @@ def run_checks(
         actuator=actuator,
         truth={k: str(v) for k, v in truth.items()},
         observer=observer,
+        vehicle=vehicle,
     )
     detail = obs_table.attrs.pop("detail", pd.DataFrame())
     by_id = {r.meta.run_id: r for r in runs}

@@ -53,6 +53,12 @@ recorded seat accelerometer in the body frame (x forward, y left, z up), as it r
 where present, the operator's exposure uses them instead of the rigid-body estimate at
 the seat position (``docs/exposure.md``)."""
 
+VALVE_LOG_KEY = "valve_log"
+"""``RunMeta.extra`` key saying what the run's ``valve_cmd_*`` channels hold: ``"command"``
+(the valve command the vehicle computer issued, before the valve's latency and spool lag)
+or ``"spool"`` (the spool opening); absent means ``"spool"``."""
+VALVE_LOGS: tuple[str, str] = ("spool", "command")
+"""Values of :data:`VALVE_LOG_KEY`."""
 SEAT_POSITION_KEY = "seat_position_m"
 """``RunMeta.extra`` key of the operator's seat position ``[x, y, z]`` [m] in the body frame
 (x forward of the centre of mass, y left, z up), from ``[seat] position_m`` of the

@@ -54,7 +54,8 @@ def test_same_seed_same_bytes_in_a_process_pool(campaign: CampaignSummary, tmp_p
     assert sorted(a) == [
         "bp-ts-00.mcap", "bp-ts-01.mcap", "campaign.toml", "manifest.json",
         "passive-00.mcap", "passive-01.mcap", "truth/bp-ts-00.parquet",
-        "truth/bp-ts-01.parquet", "truth/passive-00.parquet", "truth/passive-01.parquet",
+        "truth/bp-ts-01.parquet", "truth/field_vehicle.json", "truth/passive-00.parquet",
+        "truth/passive-01.parquet",
     ]  # fmt: skip
     assert sorted(b) == sorted(a)
     for name in a:
