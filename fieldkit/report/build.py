@@ -39,7 +39,7 @@ from fieldkit.analysis.tables import (
     field_vs_simulation_notes,
 )
 from fieldkit.core.atomic import atomic_write_bytes
-from fieldkit.core.errors import ReportError
+from fieldkit.core.errors import FieldkitError, ReportError
 from fieldkit.core.paper import paper_table
 from fieldkit.core.run import Run
 from fieldkit.report.exposure import exposure_section
@@ -66,7 +66,10 @@ from fieldkit.report.summary import plan_block, summary_section
 from fieldkit.store.runstore import runs_from_store
 
 if TYPE_CHECKING:
+    from fieldkit.checks.identify import IdentifiedVehicle
     from fieldkit.core.executor import Executor
+    from fieldkit.plant.field import FieldEffects
+    from fieldkit.plant.params import PlantParams
     from fieldkit.store import RunStore
 
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
@@ -552,6 +555,39 @@ def _observer_detail_tables(detail: pd.DataFrame) -> tuple[TableBlock, ...]:
     )
 
 
+OBSERVER_EFFECTS: tuple[str, ...] = ("payload", "pump_shortfall", "valve_deadband", "valve_latency")
+"""Identified field effects the observer's plant carries. The tyres' stiffness is left at
+the design model's: with a stiffer tyre the extended Kalman filter of the passive runs
+diverges (docs/field.md); the seal friction is not part of its model."""
+
+
+def _design_plant(runs: Sequence[Run]) -> PlantParams:
+    """The design model the runs' controllers were built on (their ``sprayer`` preset)."""
+    from fieldkit.plant.params import get_preset
+
+    presets = {str(r.meta.extra.get("sprayer", "paper")) for r in runs}
+    return get_preset(presets.pop() if len(presets) == 1 else "paper")
+
+
+def _identified(
+    runs: Iterable[Run] | RunStore, campaign: str | None, executor: Executor | None
+) -> IdentifiedVehicle | None:
+    """The field effects identified from a store's runs (None for runs held in memory,
+    or when the identification fails: the report says so in the gap section)."""
+    from fieldkit.checks.identify import identify_effects
+    from fieldkit.store import RunStore
+
+    if not isinstance(runs, RunStore):
+        return None
+    held = runs_from_store(runs, campaign)
+    try:
+        return identify_effects(
+            runs, _design_plant(held), run_ids=[r.meta.run_id for r in held], executor=executor
+        )
+    except FieldkitError:
+        return None
+
+
 def checks_section(
     runs: Sequence[Run],
     sel: SelectionResult,
@@ -559,9 +595,11 @@ def checks_section(
     campaign_dir: str | Path | None = None,
     executor: Executor | None = None,
     store: RunStore | None = None,
+    vehicle: FieldEffects | None = None,
 ) -> Section:
     """The observer, open-loop replay and closed-loop replay of every run
-    (:mod:`fieldkit.checks.run_checks`) as a report section."""
+    (:mod:`fieldkit.checks.run_checks`) as a report section; the observer's plant carries
+    the field effects ``vehicle`` identified from the recordings (None: the design model)."""
     from fieldkit.checks.run_checks import run_checks
 
     actuators = {str(r.meta.extra.get("actuator", "valve")) for r in runs}
@@ -573,6 +611,7 @@ def checks_section(
         campaign_dir=Path(campaign_dir) if campaign_dir is not None else None,
         executor=executor,
         store=store,
+        vehicle=vehicle,
     )
     return Section(
         "checks",
@@ -692,7 +731,7 @@ def report_from_runs(
     from fieldkit.store import RunStore
 
     stages = ["runs", "selection", "field analysis", "figures"]
-    stages += ["observer and replay checks"] if checks else []
+    stages += ["field effects", "observer and replay checks", "field gap"] if checks else []
     stages += ["provenance", "HTML and PDF"]
     with stage_progress(stages, "report", enabled=progress) as step:
         step("runs")
@@ -726,6 +765,8 @@ def report_from_runs(
         )
         checked = None
         if checks:
+            step("field effects")
+            identified = _identified(runs, campaign, executor)
             step("observer and replay checks")
             checked = checks_section(
                 all_runs,
@@ -733,8 +774,33 @@ def report_from_runs(
                 campaign_dir=campaign_dir,
                 executor=executor,
                 store=runs if isinstance(runs, RunStore) else None,
+                vehicle=None if identified is None else identified.field_effects(OBSERVER_EFFECTS),
             )
             sections.insert(2, checked)
+            step("field gap")
+            if isinstance(runs, RunStore) and identified is not None:
+                from fieldkit.report.gap import gap_section
+
+                try:
+                    sections.insert(
+                        3,
+                        gap_section(
+                            runs,
+                            _design_plant(all_runs),
+                            executor=executor,
+                            identified=identified,
+                            campaign=campaign,
+                        ),
+                    )
+                except FieldkitError as err:
+                    sections.insert(
+                        3,
+                        Section(
+                            "gap",
+                            "Why the field differs from the simulation",
+                            paragraphs=(f"The gap analysis could not be made: {err}",),
+                        ),
+                    )
         panels = runs_section(all_runs, sel, field, checks=checked)
         if panels is not None:
             sections.append(panels)
