@@ -347,10 +347,27 @@ def _cmd_campaign_simulate(args: argparse.Namespace) -> int:
 
 def _cmd_campaign_calibrate(args: argparse.Namespace) -> int:
     from fieldkit.campaign.plan import load_plan
-    from fieldkit.studies.calibrate_section import calibrate_field_section
 
     plan = load_plan(args.plan) if args.plan else None
-    print(calibrate_field_section(plan, n_runs=args.runs))
+    if args.section_only:
+        from fieldkit.studies.calibrate_section import calibrate_field_section
+
+        print(calibrate_field_section(plan, n_runs=args.runs or 8))
+        return 0
+    from fieldkit.studies.calibrate_vehicle import calibrate_field_vehicle
+
+    result = calibrate_field_vehicle(plan, n_runs=args.runs or 4, max_evaluations=args.evaluations)
+    print(result)
+    if result.misses:
+        print(
+            "fieldkit campaign calibrate: the best fit inside the physical ranges leaves "
+            + ", ".join(result.misses)
+            + " outside the tolerance (passive 5 %, active "
+            + f"{result.tolerance_points:g} points); the field vehicle's effects cannot "
+            "reach every figure of Table 6 (docs/field.md)",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
@@ -393,13 +410,29 @@ def _add_campaign(sub: _Commands) -> None:
     sim.set_defaults(handler=_cmd_campaign_simulate, outputs=(("out", "dir", "--out"),))
     cal = csub.add_parser(
         "calibrate",
-        help="fit the field section to Table 6's passive row",
+        help="fit the field section and the field vehicle to Table 6",
         description="Fit the section's roughness, wheel-track ripple and its left/right "
-        "correlation so the passive runs' mean RMS matches Table 6's passive row "
-        f"({body_row_text(TABLE6_PASSIVE)}); prints the values for campaign.toml.",
+        "correlation and the field vehicle's pump shortfall, valve latency and deadband, each "
+        "inside its physical range, so the passive runs' mean RMS matches Table 6's passive "
+        f"row ({body_row_text(TABLE6_PASSIVE)}) and AFSA-BP&T-S's improvement its row; prints "
+        "each magnitude beside its range and the values for campaign.toml. Exit status 1 "
+        "when the best fit misses a figure (passive by more than 5 %, active by more than 3 "
+        "points). --section-only fits the section to the passive row alone.",
     )
     cal.add_argument("--plan", default=None, metavar="campaign.toml", help="default: paper-field")
-    cal.add_argument("--runs", type=_positive(int), default=8, help="passive runs averaged")
+    cal.add_argument(
+        "--runs", type=_positive(int), default=None, help="runs per controller averaged "
+        "(default 4; with --section-only, passive runs, default 8)",
+    )  # fmt: skip
+    cal.add_argument(
+        "--evaluations",
+        type=_positive(int),
+        default=80,
+        help="the solver's objective evaluations at most (Jacobians not counted)",
+    )
+    cal.add_argument(
+        "--section-only", action="store_true", help="fit only the section to the passive row"
+    )
     cal.set_defaults(handler=_cmd_campaign_calibrate)
     smp = csub.add_parser(
         "sample",
@@ -693,6 +726,83 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     plan = plan_campaign(runs, selection, settings=settings)
     print(format_plan(plan, labels=CONTROLLER_LABELS, metric_labels=AXIS_NAMES))
     return EXIT_OK
+
+
+def _cmd_gap(args: argparse.Namespace) -> int:
+    from fieldkit.checks.gap import GapSettings, field_gap
+    from fieldkit.core.atomic import atomic_path, atomic_write_bytes
+    from fieldkit.plant.params import get_preset
+    from fieldkit.store import RunStore
+
+    root = Path(args.store)
+    if not (root / "catalog.sqlite").is_file():
+        raise ParameterError(f"gap: {root} is not a run store (no catalog.sqlite)")
+    store = RunStore(root)
+    metas = store.runs(campaign=args.campaign)
+    if not metas:
+        where = f" of campaign {args.campaign!r}" if args.campaign else ""
+        raise ParameterError(f"gap: store {root} holds no runs{where}; ingest a campaign first")
+    preset = args.preset
+    if preset is None:
+        presets = sorted({str(m.extra.get("sprayer", "paper")) for m in metas})
+        if len(presets) > 1:
+            raise ParameterError(
+                f"gap: the runs of {root} name several sprayers {presets}; choose the design "
+                "model with --preset"
+            )
+        preset = presets[0]
+    settings = GapSettings(runs_per_controller=args.runs_per_controller)
+    with _executor(args) as ex:
+        gap = field_gap(
+            store, get_preset(preset), executor=ex, settings=settings, campaign=args.campaign
+        )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(out / "effects.csv", gap.effects.to_csv(index=False).encode())
+    atomic_write_bytes(out / "waterfall.csv", gap.waterfall.to_csv(index=False).encode())
+    fig = gap.plot()
+    with atomic_path(out / "waterfall.png") as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    print(gap)
+    print(f"wrote {out / 'effects.csv'}, {out / 'waterfall.csv'} and {out / 'waterfall.png'}")
+    return EXIT_OK
+
+
+def _add_gap(sub: _Commands) -> None:
+    p = sub.add_parser(
+        "gap",
+        help="the gap between simulation and field: a waterfall from the design model's "
+        "promise through each identified field effect to the measured improvement",
+        description="Reconstruct the road under every usable run, replay each run's "
+        "controller over it with the design model (step 'model'), identify the field "
+        "effects from the recordings (valve commands, strut pressures, accelerations) and "
+        "replay again with them added one after the other (cumulative), beside the measured "
+        "all-runs improvement of Table 6 (step 'measured'). Prints the waterfall and the "
+        "identified effects; writes OUT/effects.csv (effect,value,unit,uncertainty,...), "
+        "OUT/waterfall.csv (controller,axis,step,improvement_pct) and OUT/waterfall.png. "
+        "Effects the recordings cannot identify are named with the reason and left out. "
+        "Method: docs/field.md.",
+    )
+    p.add_argument("store", metavar="STORE", help="run store (a folder with catalog.sqlite)")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for the CSV files")
+    p.add_argument(
+        "--campaign", default=None, help="only this campaign of the store (default: all)"
+    )
+    p.add_argument(
+        "--preset",
+        default=None,
+        help="plant preset of the design model (default: the runs' sprayer metadata)",
+    )
+    p.add_argument(
+        "--runs-per-controller",
+        type=_positive(int),
+        default=None,
+        metavar="N",
+        help="replay a seeded subset of N usable runs per controller (default: every usable "
+        "run; the measured step always takes every usable run)",
+    )
+    _add_executor_options(p)
+    p.set_defaults(handler=_cmd_gap, outputs=(("out", "dir", "--out"),))
 
 
 def _probability(text: str) -> float:
@@ -1038,6 +1148,7 @@ _ADDERS: list[Callable[[_Commands], None]] = [
     _add_info,
     _add_export,
     _add_plan,
+    _add_gap,
 ]
 
 
