@@ -66,6 +66,8 @@ class FigureBlock:
     chart: Mapping[str, Any] | None = None
     """The interactive version for the HTML: a Plotly figure as JSON-ready ``{"data": [...],
     "layout": {...}}`` (:mod:`fieldkit.report.interactive`); None: the PNG is shown."""
+    printed: bool = True
+    """False: the HTML shows it, the PDF names it under its section instead."""
 
     @classmethod
     def from_figure(
@@ -77,6 +79,7 @@ class FigureBlock:
         caption: str = "",
         dpi: int = FIGURE_DPI,
         chart: Mapping[str, Any] | None = None,
+        printed: bool = True,
     ) -> FigureBlock:
         """Render a matplotlib figure to PNG (no timestamp or software metadata); ``chart``:
         its interactive version for the HTML (:mod:`fieldkit.report.interactive`)."""
@@ -86,7 +89,7 @@ class FigureBlock:
                 fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
         except (ValueError, RuntimeError) as err:
             raise ReportError(f"figure {name!r}: cannot render it to PNG: {err}") from err
-        return cls(name, title, caption, buf.getvalue(), chart)
+        return cls(name, title, caption, buf.getvalue(), chart, printed)
 
     @property
     def data_url(self) -> str:

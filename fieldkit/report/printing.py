@@ -878,7 +878,9 @@ def print_view(sections: Sequence[Section]) -> list[dict[str, Any]]:
                         "width_in": figure_width_in(f),
                     }
                     for f in s.figures
+                    if f.printed
                 ],
+                "html_figures": [f.title for f in s.figures if not f.printed],
             }
         )
     return view

@@ -216,6 +216,7 @@ def run_studies(
     done = dict(zip(calls, run_calls(executor, list(calls.values())), strict=True))
     for act in actuators:
         suffix = "" if act == "valve" else f"-{act}"
+        # the PDF prints the physical actuator's figures; the ideal one's are in the HTML
         t4_study = done["table4", act]
         labels = _row_labels(t4_study)
         out.tables.append(t4_study.to_report_table(f"table4{suffix}", row_labels=labels))
@@ -231,6 +232,7 @@ def run_studies(
                 f"fig9-10-time{suffix}",
                 figures.field_comparison(obstacle, window_s=(0.0, 10.0)),
                 title=f"Figs. 9a/10a/10c - obstacle response, actuator {act}",
+                printed=act == "valve",
                 caption="Body, pitch and roll acceleration over the paper-equivalent "
                 "obstacle (1-cos bump 0.1 m x 5 m under the left wheels at 10 m/s).",
             ),
@@ -238,6 +240,7 @@ def run_studies(
                 f"fig9-10-psd{suffix}",
                 figures.psd_comparison(_spectra_of(obstacle, 200.0)),
                 title=f"Figs. 9b/10b/10d - obstacle response PSD, actuator {act}",
+                printed=act == "valve",
             ),
             FigureBlock.from_figure(
                 f"fig11{suffix}",
@@ -245,16 +248,19 @@ def run_studies(
                     _improvements(table3), reference_pct=_paper_improvements("table3")
                 ),
                 title=f"Fig. 11 - attenuation rate under the obstacle, actuator {act}",
+                printed=act == "valve",
             ),
             FigureBlock.from_figure(
                 f"fig12{suffix}",
                 figures.field_comparison(class_d, window_s=(0.0, 10.0)),
                 title=f"Fig. 12 - class D road at 20 km/h (seed 0, first 10 s), actuator {act}",
+                printed=act == "valve",
             ),
             FigureBlock.from_figure(
                 f"fig12-psd{suffix}",
                 figures.psd_comparison(_spectra_of(class_d, 200.0, t0_s=1.0)),
                 title=f"Class D road PSD (seed 0), actuator {act}",
+                printed=act == "valve",
             ),
         ]
     f5 = done["fig5", ""]

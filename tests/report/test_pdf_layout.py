@@ -567,3 +567,19 @@ def test_demo_sized_page_budget(built: Built) -> None:
         pytest.skip("WeasyPrint only")
     assert _pages(built.paths.pdf) <= 16
     assert pytest.approx(TEXT_WIDTH_IN * 72.0) == PORTRAIT_TEXT_PT
+
+
+def test_a_figure_kept_for_the_html_is_named_not_printed() -> None:
+    import matplotlib.pyplot as plt
+
+    from fieldkit.report.html import FigureBlock, Section
+    from fieldkit.report.printing import print_view
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    shown = FigureBlock.from_figure("a", fig, title="Printed one")
+    kept = FigureBlock.from_figure("b", fig, title="HTML one", printed=False)
+    plt.close(fig)
+    (view,) = print_view([Section("s", "S", figures=(shown, kept))])
+    assert [f["title"] for f in view["figures"]] == ["Printed one"]
+    assert view["html_figures"] == ["HTML one"]
