@@ -56,8 +56,16 @@ def test_calibration_recovers_the_fit_from_a_perturbed_start() -> None:
     assert list(result.to_pandas()["iteration"]) == list(range(result.iterations + 1))
 
 
-def test_shipped_plan_is_a_fixed_point_of_the_calibration() -> None:
-    """The default plan holds the command's result: it converges at iterate 0."""
-    result = calibrate_field_section(n_runs=8, rel_tol=0.01)
-    assert result.iterations == 0
-    assert result.fitted["roughness_gd_n0_m3"] == default_plan().section.roughness_gd_n0_m3
+def test_shipped_plan_holds_the_joint_fit_it_documents() -> None:
+    """The default plan holds ``fieldkit campaign calibrate --runs 3``'s result (the section
+    fitted with the field vehicle, docs/field.md): its passive runs within 5 % of Table 6
+    and the figures the plan's header states."""
+    from fieldkit.core.paper import TABLE6_PASSIVE
+    from fieldkit.studies.calibrate_vehicle import mean_rms
+
+    plan = default_plan()
+    rp = mean_rms(plan, "passive", 3)
+    ra = mean_rms(plan, "afsa-bp-ts", 3)
+    assert np.all(np.abs(rp / np.asarray(TABLE6_PASSIVE) - 1.0) < 0.05)
+    assert tuple(rp) == pytest.approx((1.803, 0.947, 0.349), abs=1e-3)
+    assert tuple(100.0 * (1.0 - ra / rp)) == pytest.approx((26.8, 20.7, 16.9), abs=0.05)
