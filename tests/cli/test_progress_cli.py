@@ -114,7 +114,7 @@ def test_report_shows_progress_on_a_terminal(sample_store: Path, tmp_path: Path)
     )
     assert code is None, shown
     assert "report:" in shown, shown
-    assert "/7" in shown, shown
+    assert "/9" in shown, shown
 
 
 def test_report_is_quiet_without_a_terminal(sample_store: Path, tmp_path: Path) -> None:
