@@ -13,7 +13,7 @@ these defaults: ``docs/checks.md``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -504,7 +504,10 @@ def recorded_tuning(
 
 
 def heave_channel(
-    result: ObserverResult, acc_mps2: np.ndarray, fs_hz: float
+    result: ObserverResult,
+    acc_mps2: np.ndarray,
+    fs_hz: float,
+    levers_m: Sequence[tuple[float, float]] | None = None,
 ) -> tuple[ObserverResult, list[str]]:
     """Offline fusion of the integrated corner accelerometers into the sprung velocities.
 
@@ -514,7 +517,13 @@ def heave_channel(
     integration constant ``c_0`` and the residual accelerometer offset ``c_1`` [m/s^2] are
     the least-squares line through ``v_i - v_f`` after :data:`HEAVE_SETTLE_S` (the filter's
     start transient). Why: the filter's low-frequency heave (0.03-0.5 Hz) rests on the
-    road model, which the accelerometers resolve to mm/s. Non-causal, hence offline only.
+    road model, which the accelerometers resolve to mm/s. The unsprung velocity of the
+    corner takes the same correction: it is the sprung velocity less the deflection rate,
+    which the displacement sensor measures at these frequencies (the estimate of the
+    deflection rate is kept). With the corners' lever arms ``levers_m`` (pitch, roll
+    [m], FL..RR) and all four corners fused, the body's heave rate takes the heave part of
+    the four corrections (least squares on ``heave + p pitch + r roll``; the gyros keep
+    the pitch and roll rates). Non-causal, hence offline only.
     ``acc_mps2`` (N, 4) are the corner accelerometers with their run mean removed
     [m/s^2]. Where a reading is not finite (a dropout) the filter's estimate stays; the
     fusion runs over each finite stretch on its own (its own integration constant and
@@ -532,8 +541,10 @@ def heave_channel(
     t_s = np.arange(n) / fs_hz
     est = result.estimate.copy()
     done: list[str] = []
+    deltas = np.zeros((n, 4))
     for i, c in enumerate(CORNERS):
         col = OUTPUT_NAMES.index(f"vs_{c}")
+        col_u = OUTPUT_NAMES.index(f"vu_{c}")
         finite = np.isfinite(acc_mps2[:, i]).astype(np.int8)
         edges = np.flatnonzero(np.diff(np.concatenate([[0], finite, [0]])))
         fused = False
@@ -545,10 +556,17 @@ def heave_channel(
             tt = t_s[a:b]
             diff = np.cumsum(acc) / fs_hz - v_f
             c1, c0 = np.polyfit(tt[settle:], diff[settle:], 1)
-            est[a:b, col] = v_f + sosfiltfilt(sos, diff) - (c0 + c1 * tt)
+            delta = sosfiltfilt(sos, diff) - (c0 + c1 * tt)
+            est[a:b, col] = v_f + delta
+            est[a:b, col_u] += delta  # vu = vs - deflection rate, the rate kept
+            deltas[a:b, i] = delta
             fused = True
         if fused:
             done.append(c)
+    if levers_m is not None and len(done) == len(CORNERS):
+        geo = np.column_stack([np.ones(4), np.asarray(levers_m, dtype=np.float64)])
+        heave = np.linalg.lstsq(geo, deltas.T, rcond=None)[0][0]
+        est[:, OUTPUT_NAMES.index("heave_rate")] += heave
     return replace(result, estimate=est), done
 
 
@@ -625,7 +643,7 @@ def observe_run_nonlinear(
     fused: list[str] = []
     if heave and "corner_acc" in groups:
         acc = y[:, sig.Y_CORNER_ACC : sig.Y_CORNER_ACC + 4]
-        res, fused = heave_channel(res, acc, float(run.fs_hz))
+        res, fused = heave_channel(res, acc, float(run.fs_hz), plant.sprayer.corner_lever_m)
     meta: dict[str, Any] = {
         **res.meta,
         "run_id": run.meta.run_id,

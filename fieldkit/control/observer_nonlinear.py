@@ -46,7 +46,13 @@ from fieldkit.control.observer_result import ObserverResult
 from fieldkit.core import signals as sig
 from fieldkit.core.errors import AnalysisError, ControllerError, ParameterError, unknown_name
 from fieldkit.plant.actuator import AP_TAU, AP_UMAX, pack_actuator
-from fieldkit.plant.field import FP_PUMP_FLOW, FP_PUMP_LAYOUT, pack_field, pump_section
+from fieldkit.plant.field import (
+    FP_PUMP_FLOW,
+    FP_PUMP_LAYOUT,
+    FRICTION_VELOCITY_MPS,
+    pack_field,
+    pump_section,
+)
 from fieldkit.plant.params import PlantParams
 from fieldkit.plant.strut import pack_strut
 
@@ -341,6 +347,11 @@ def build_nonlinear(plant: PlantParams, tuning: NonlinearTuning, dt_s: float) ->
     cfg[nk.CFG_DT] = dt_s
     cfg[nk.CFG_N_SUB] = n_sub
     cfg[nk.CFG_COV] = nk.COV_MODES[tuning.covariance]
+    fe = plant.field_effects  # the seal friction of a field vehicle (zero on the design model)
+    cfg[nk.CFG_COULOMB] = fe.seal_friction_n
+    cfg[nk.CFG_VISCOUS] = fe.seal_viscous_Nspm
+    cfg[nk.CFG_VS] = FRICTION_VELOCITY_MPS
+    cfg[nk.CFG_P_ROW] = float(lin.m) if "pressure" in tuning.sensors else -1.0
     return NonlinearModel(
         ad=np.ascontiguousarray(ad),
         bd=np.ascontiguousarray(bd),

@@ -26,6 +26,7 @@ from numba import njit
 
 from fieldkit.control.observer_kernel import N_OUT, OBS_DEFL, OBS_DEFL_RATE, OBS_U, OBS_X
 from fieldkit.plant.actuator import AP_AREA, AP_LAM, AP_TAU, N_AP, driver_command, port_flow
+from fieldkit.plant.field import seal_friction
 from fieldkit.plant.strut import (
     N_SP,
     SP_C2_COMP,
@@ -56,7 +57,16 @@ CFG_N_SUB = 5
 """Sub-steps of the mean prediction per period [-]."""
 CFG_COV = 6
 """Covariance mode, one of :data:`COV_MODES`."""
-N_CFG = 7
+CFG_COULOMB = 7
+"""Coulomb part of the seal friction [N] (:func:`fieldkit.plant.field.seal_friction`)."""
+CFG_VISCOUS = 8
+"""Viscous part of the seal friction [N s/m]."""
+CFG_VS = 9
+"""Velocity scale of the smoothed Coulomb friction [m/s]."""
+CFG_P_ROW = 10
+"""First of the four chamber-pressure measurement rows (-1: none); the seal friction acts
+between rod and cylinder, so those rows do not see it."""
+N_CFG = 11
 
 COV_EKF = 0
 """``P = F P F' + Qd`` with ``F = Ad + Bd dr/dx`` at the start of the period."""
@@ -143,6 +153,33 @@ def strut_residual(
             jac[i, ix] += dgas - k  # dr/d(x_p)
 
 
+@njit(cache=True, error_model="numpy")
+def friction_residual(
+    x: np.ndarray, geo_v: np.ndarray, cfg: np.ndarray, fr_out: np.ndarray, jac: np.ndarray
+) -> None:
+    """Seal friction force [N] (ns,) on each strut at state ``x`` and its Jacobian (ns, n):
+    ``Fc tanh(v/v_s) + c v`` at the compression velocity ``v = -defl_rate`` (the field
+    vehicle's, :func:`fieldkit.plant.field.seal_friction`); zero on the linear strut."""
+    ns = fr_out.shape[0]
+    n = x.shape[0]
+    fc, cv, vs = cfg[CFG_COULOMB], cfg[CFG_VISCOUS], cfg[CFG_VS]
+    on = cfg[CFG_NONLINEAR] != 0.0 and (fc != 0.0 or cv != 0.0)
+    for i in range(ns):
+        for j in range(n):
+            jac[i, j] = 0.0
+        fr_out[i] = 0.0
+        if not on:
+            continue
+        drate = 0.0
+        for j in range(n):
+            drate += geo_v[i, j] * x[j]
+        fr_out[i] = seal_friction(-drate, fc, cv, vs)
+        th = math.tanh(-drate / vs)
+        g_v = -(fc / vs * (1.0 - th * th) + cv)  # dF/d(defl rate)
+        for j in range(n):
+            jac[i, j] = g_v * geo_v[i, j]
+
+
 @njit(cache=True, error_model="numpy", fastmath=False)
 def ekf_step(
     x: np.ndarray,
@@ -205,10 +242,20 @@ def ekf_step(
     jac = work[o : o + ns * n].reshape((ns, n))
     o += ns * n
     ftr = work[o : o + n * n].reshape((n, n))
+    o += n * n
+    fr = work[o : o + ns]
+    o += ns
+    frj = work[o : o + ns * n].reshape((ns, n))
+    p_row = int(cfg[CFG_P_ROW])
     nz_col = iwork[:n]
     # --- predict the mean: x = Ad_s x + Bd_s (u + r(x)) + dt_s v_p per sub-step
     for it in range(n_sub):
         strut_residual(x, s_spool, geo_d, geo_v, xp_idx, f0, cfg, sp, ap, rr, jac, vp, it > 0)
+        friction_residual(x, geo_v, cfg, fr, frj)
+        for i in range(ns):
+            rr[i] += fr[i]
+            for j in range(n):
+                jac[i, j] += frj[i, j]
         if it == 0 and mode == COV_EKF:
             # F = Ad + Bd dr/dx at the start of the period
             for i in range(n):
@@ -274,14 +321,16 @@ def ekf_step(
                 p[j, i] = v
     # --- update, linearised once at the prediction (batch EKF), one scalar at a time
     strut_residual(x, s_spool, geo_d, geo_v, xp_idx, f0, cfg, sp, ap, rr, jac, vp, True)
+    friction_residual(x, geo_v, cfg, fr, frj)
     for i in range(ns):
         force[i] = u[i] + rr[i]
     for jm in range(m):
         pred = y0[jm]
         for j in range(n):
             pred += c_m[jm, j] * x[j]
+        chamber = 0 <= p_row <= jm < p_row + 4  # a pressure row: no seal friction
         for q in range(ns):
-            pred += d_m[jm, q] * force[q]
+            pred += d_m[jm, q] * (force[q] if chamber else force[q] + fr[q])
         innov[jm] = y_sel[jm] - pred
     if mode == COV_STEADY:
         for i in range(n):
@@ -292,10 +341,11 @@ def ekf_step(
             x[i] += acc
         return
     for jm in range(m):
+        chamber = 0 <= p_row <= jm < p_row + 4
         for j in range(n):
             acc = c_m[jm, j]
             for q in range(ns):
-                acc += d_m[jm, q] * jac[q, j]
+                acc += d_m[jm, q] * (jac[q, j] if chamber else jac[q, j] + frj[q, j])
             hmat[jm, j] = acc
     for j in range(n):
         xn[j] = x[j]  # the linearisation point
@@ -339,7 +389,7 @@ def ekf_step(
 @njit(cache=True)
 def work_size(n: int, m: int, ns: int) -> int:
     """Length of the scratch vector :func:`ekf_step` needs."""
-    return 3 * n * n + m * n + 2 * n + m + 3 * ns + ns * n
+    return 3 * n * n + m * n + 2 * n + m + 4 * ns + 2 * ns * n
 
 
 @njit(cache=True, error_model="numpy", fastmath=False)

@@ -555,10 +555,18 @@ def _observer_detail_tables(detail: pd.DataFrame) -> tuple[TableBlock, ...]:
     )
 
 
-OBSERVER_EFFECTS: tuple[str, ...] = ("payload", "pump_shortfall", "valve_deadband", "valve_latency")
-"""Identified field effects the observer's plant carries. The tyres' stiffness is left at
-the design model's: with a stiffer tyre the extended Kalman filter of the passive runs
-diverges (docs/field.md); the seal friction is not part of its model."""
+OBSERVER_EFFECTS: tuple[str, ...] = (
+    "payload",
+    "pump_shortfall",
+    "valve_deadband",
+    "valve_latency",
+    "seal_friction",
+    "seal_viscous",
+)
+"""Identified field effects the observer's plant carries (the seal friction as a strut force
+the chamber pressures do not see). The tyres' stiffness is left at the design model's:
+with a stiffer tyre the extended Kalman filter of the passive runs diverges
+(docs/field.md)."""
 
 
 def _design_plant(runs: Sequence[Run]) -> PlantParams:

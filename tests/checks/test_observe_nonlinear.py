@@ -91,7 +91,8 @@ def test_observer_row_states_the_choice(passive: Synthetic, tmp_path) -> None:  
 def test_heave_channel_takes_the_low_band_from_the_accelerometers() -> None:
     """Closed form: a corner velocity of sines, its derivative read with an offset, and a
     filter estimate wrong by a 0.2 Hz heave and a start transient: the fusion returns the
-    true velocity where the filter was wrong, and keeps the filter above the crossover."""
+    true velocity where the filter was wrong, and keeps the filter above the crossover; the
+    unsprung velocity takes the same correction."""
     from fieldkit.checks.observe import HEAVE_CROSSOVER_HZ, HEAVE_SETTLE_S, heave_channel
     from fieldkit.control.observer_result import OUTPUT_NAMES, ObserverResult
 
@@ -107,6 +108,9 @@ def test_heave_channel_takes_the_low_band_from_the_accelerometers() -> None:
     est = np.zeros((t.size, len(OUTPUT_NAMES)))
     col = OUTPUT_NAMES.index("vs_fl")
     est[:, col] = v + wrong + hop
+    col_u = OUTPUT_NAMES.index("vu_fl")
+    rate = 0.04 * np.sin(2.0 * np.pi * 11.0 * t)  # the deflection rate, estimated exactly
+    est[:, col_u] = est[:, col] - rate  # the filter's vs error is in its vu too
     accs = np.zeros((t.size, 4))
     accs[:, 0] = acc
     accs[:, 1] = np.nan  # a corner with a gap keeps the filter's estimate
@@ -119,3 +123,46 @@ def test_heave_channel_takes_the_low_band_from_the_accelerometers() -> None:
     assert np.sqrt(np.mean((err - hop)[after] ** 2)) < 1e-3
     assert np.sqrt(np.mean((err - hop) ** 2)) < 2e-3
     np.testing.assert_array_equal(out.estimate[:, col + 1], est[:, col + 1])
+    # the unsprung velocity takes the same correction: vs - vu, the deflection rate, is kept
+    err_u = out.estimate[:, col_u] - (v - rate)
+    assert np.sqrt(np.mean((err_u - hop)[after] ** 2)) < 1e-3
+    np.testing.assert_allclose(out.estimate[:, col] - out.estimate[:, col_u], rate, atol=1e-12)
+
+
+def test_heave_channel_corrects_the_body_heave_rate_from_all_four_corners() -> None:
+    """Closed form: a rigid body whose filter estimate is wrong by a slow heave and a slow
+    pitch at every corner; with the lever arms the heave rate loses the heave error (the
+    least-squares heave part of the four corrections), the gyros' pitch rate is kept."""
+    from fieldkit.checks.observe import HEAVE_SETTLE_S, heave_channel
+    from fieldkit.control.observer_result import OUTPUT_NAMES, ObserverResult
+
+    fs = 200.0
+    t = np.arange(int(40.0 * fs)) / fs
+    levers = PLANT.sprayer.corner_lever_m
+    heave = 0.03 * np.sin(2.0 * np.pi * 0.7 * t)
+    pitch = 0.02 * np.sin(2.0 * np.pi * 1.1 * t)
+    d_heave = 2.0 * np.pi * 0.7 * 0.03 * np.cos(2.0 * np.pi * 0.7 * t)
+    d_pitch = 2.0 * np.pi * 1.1 * 0.02 * np.cos(2.0 * np.pi * 1.1 * t)
+    wrong_h = 0.01 * np.sin(2.0 * np.pi * 0.2 * t)
+    wrong_p = 0.004 * np.sin(2.0 * np.pi * 0.15 * t)
+    est = np.zeros((t.size, len(OUTPUT_NAMES)))
+    accs = np.zeros((t.size, 4))
+    for i, (p, _r) in enumerate(levers):
+        corner = heave + p * pitch
+        est[:, OUTPUT_NAMES.index(f"vs_{('fl', 'fr', 'rl', 'rr')[i]}")] = (
+            corner + wrong_h + p * wrong_p
+        )
+        accs[:, i] = d_heave + p * d_pitch
+    col_h = OUTPUT_NAMES.index("heave_rate")
+    est[:, col_h] = heave + wrong_h
+    est[:, OUTPUT_NAMES.index("pitch_rate")] = pitch
+    out, done = heave_channel(ObserverResult(t, est), accs - accs.mean(0), fs, levers)
+    assert len(done) == 4
+    after = t >= HEAVE_SETTLE_S
+    assert np.sqrt(np.mean((out.estimate[:, col_h] - heave)[after] ** 2)) < 5e-4
+    np.testing.assert_array_equal(
+        out.estimate[:, OUTPUT_NAMES.index("pitch_rate")], est[:, OUTPUT_NAMES.index("pitch_rate")]
+    )
+    # without the lever arms the heave rate stays the filter's
+    same, _ = heave_channel(ObserverResult(t, est), accs - accs.mean(0), fs)
+    np.testing.assert_array_equal(same.estimate[:, col_h], est[:, col_h])

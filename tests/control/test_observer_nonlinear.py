@@ -224,3 +224,100 @@ def test_band_limited_er_closed_form() -> None:
     assert band_tracking_index(z, ze, fs, (5.0, 15.0)) > 99.0
     with pytest.raises(AnalysisError, match="Nyquist"):
         band_tracking_index(z, ze, fs, (5.0, 150.0))
+
+
+def _friction_model(covariance: str = "ekf", friction_n: float = 400.0):  # type: ignore[no-untyped-def]
+    """The observer of the paper plant with seal friction (Coulomb ``friction_n`` [N] and a
+    viscous part), one sub-step per period, pressures read."""
+    from fieldkit.plant.field import FieldEffects, apply_effects
+
+    viscous = 500.0 if friction_n else 0.0
+    plant = apply_effects(
+        PLANT, FieldEffects(seal_friction_n=friction_n, seal_viscous_Nspm=viscous)
+    )
+    tun = NonlinearTuning(valve=True, covariance=covariance, max_substep_s=0.005)
+    return NonlinearObserver(plant, tun, 0.005).model
+
+
+def _state(mdl, seed: int) -> np.ndarray:  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(seed)
+    x = np.zeros(mdl.n)
+    x[:14] = rng.normal(0.0, [0.02, 0.01, 0.01, *[0.01] * 4, 0.1, 0.05, 0.05, *[0.3] * 4])
+    x[mdl.xp_idx] = rng.normal(0.0, 0.01, 4)
+    return x
+
+
+def test_friction_residual_is_the_seal_friction_and_its_jacobian() -> None:
+    """The observer's seal friction is the field vehicle's closed form
+    (:func:`fieldkit.plant.field.seal_friction` at the compression velocity) and its
+    Jacobian the finite-difference one; on the design model it is zero."""
+    from fieldkit.plant.field import FRICTION_VELOCITY_MPS, seal_friction
+
+    mdl = _friction_model()
+    x = _state(mdl, 5)
+    fr, jac = np.zeros(4), np.zeros((4, mdl.n))
+    nk.friction_residual(x, mdl.geo_v, mdl.cfg, fr, jac)
+    v_l = -(mdl.geo_v @ x)
+    want = [seal_friction(v, 400.0, 500.0, FRICTION_VELOCITY_MPS) for v in v_l]
+    np.testing.assert_allclose(fr, want, rtol=1e-12)
+    for j in range(mdl.n):
+        h = 1e-7
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        fp, fm = np.zeros(4), np.zeros(4)
+        nk.friction_residual(xp, mdl.geo_v, mdl.cfg, fp, np.zeros_like(jac))
+        nk.friction_residual(xm, mdl.geo_v, mdl.cfg, fm, np.zeros_like(jac))
+        np.testing.assert_allclose(jac[:, j], (fp - fm) / (2 * h), rtol=1e-5, atol=1e-3)
+    none = _friction_model(friction_n=0.0)
+    nk.friction_residual(x, none.geo_v, none.cfg, fr, jac)
+    assert not fr.any()
+    assert not jac.any()
+
+
+def test_friction_moves_the_body_but_not_the_chamber_pressures() -> None:
+    """Second implementation of one filter step with seal friction (steady-gain mode): the
+    prediction is the friction-free model's under the friction as a known force, and the
+    innovation of a chamber pressure leaves the friction out while that of a strut-top
+    accelerometer carries it."""
+    mdl = _friction_model("steady")
+    free = _friction_model("steady", friction_n=0.0)
+    x0 = _state(mdl, 6)
+    s = np.array([0.3, -0.2, 0.0, 0.6])
+
+    def step(m, x, u, y):  # type: ignore[no-untyped-def]
+        x = x.copy()
+        p = m.p_post.copy()
+        nk.ekf_step(
+            x, p, y, u, s, m.ad, m.bd, m.ad_s, m.bd_s, m.qd, m.c, m.d, m.y0, m.r, m.k_ss,
+            m.geo_d, m.geo_v, m.xp_idx, m.f0, m.cfg, m.sp, m.ap,
+            nk.empty_work(m.n, m.m, 4), np.zeros(m.n, dtype=np.int64),
+        )  # fmt: skip
+        return x
+
+    fr0 = np.zeros(4)
+    nk.friction_residual(x0, mdl.geo_v, mdl.cfg, fr0, np.zeros((4, mdl.n)))
+    nan = np.full(mdl.m, np.nan)
+    pred = step(mdl, x0, np.zeros(4), nan)  # no reading: the prediction alone
+    np.testing.assert_allclose(pred, step(free, x0, fr0, nan), rtol=1e-12, atol=1e-15)
+    # the predicted readings, by hand: y = C x + D (u + r(x)) + y0 (+ D f(x) off the pressures)
+    rr, vp = np.zeros(4), np.zeros(4)
+    # the flow of the period's start is held over the update: evaluate it there
+    nk.strut_residual(x0, s, mdl.geo_d, mdl.geo_v, mdl.xp_idx, mdl.f0, mdl.cfg, mdl.sp,
+                      mdl.ap, np.zeros(4), np.zeros((4, mdl.n)), vp)  # fmt: skip
+    nk.strut_residual(pred, s, mdl.geo_d, mdl.geo_v, mdl.xp_idx, mdl.f0, mdl.cfg, mdl.sp,
+                      mdl.ap, rr, np.zeros((4, mdl.n)), vp, True)  # fmt: skip
+    frp = np.zeros(4)
+    nk.friction_residual(pred, mdl.geo_v, mdl.cfg, frp, np.zeros((4, mdl.n)))
+    p_row = int(mdl.cfg[nk.CFG_P_ROW])
+    assert list(mdl.y_index[p_row : p_row + 4]) == [sig.Y_PRESSURE + i for i in range(4)]
+    acc_row = int(np.flatnonzero(mdl.y_index == sig.Y_CORNER_ACC)[0])
+    for row, with_friction in ((p_row + 1, False), (acc_row, True)):
+        y = nan.copy()
+        y[row] = 0.0
+        force = rr + (frp if with_friction else 0.0)
+        innov = -(mdl.c[row] @ pred + mdl.d[row] @ force + mdl.y0[row])
+        np.testing.assert_allclose(
+            step(mdl, x0, np.zeros(4), y), pred + mdl.k_ss[:, row] * innov, rtol=1e-9, atol=1e-12
+        )
+        assert abs(mdl.d[row] @ frp) > 1e-3  # the friction would show in this row
