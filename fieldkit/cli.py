@@ -345,6 +345,19 @@ def _cmd_campaign_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _harmonics(text: str) -> tuple[int, ...]:
+    """``--harmonics``: comma-separated whole numbers >= 1."""
+    try:
+        out = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        out = ()
+    if not out or min(out) < 1:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give whole numbers >= 1 separated by commas, e.g. 2,3"
+        )
+    return out
+
+
 def _cmd_campaign_calibrate(args: argparse.Namespace) -> int:
     from fieldkit.campaign.plan import load_plan
 
@@ -354,9 +367,14 @@ def _cmd_campaign_calibrate(args: argparse.Namespace) -> int:
 
         print(calibrate_field_section(plan, n_runs=args.runs or 8))
         return 0
-    from fieldkit.studies.calibrate_vehicle import calibrate_field_vehicle
+    from fieldkit.studies.calibrate_vehicle import CORRUGATION_HARMONICS, calibrate_field_vehicle
 
-    result = calibrate_field_vehicle(plan, n_runs=args.runs or 4, max_evaluations=args.evaluations)
+    result = calibrate_field_vehicle(
+        plan,
+        n_runs=args.runs or 4,
+        max_evaluations=args.evaluations,
+        harmonics=args.harmonics or CORRUGATION_HARMONICS,
+    )
     print(result)
     if result.misses:
         print(
@@ -412,7 +430,8 @@ def _add_campaign(sub: _Commands) -> None:
         "calibrate",
         help="fit the field section and the field vehicle to Table 6",
         description="Fit the section's roughness, wheel-track ripple and its left/right "
-        "correlation and the field vehicle's pump shortfall, valve latency and deadband, each "
+        "correlation (its wavelength a harmonic of the wheelbase) and the field vehicle's "
+        "pump shortfall, valve latency and deadband, each "
         "inside its physical range, so the passive runs' mean RMS matches Table 6's passive "
         f"row ({body_row_text(TABLE6_PASSIVE)}) and AFSA-BP&T-S's improvement its row; prints "
         "each magnitude beside its range and the values for campaign.toml. Exit status 1 "
@@ -429,6 +448,14 @@ def _add_campaign(sub: _Commands) -> None:
         type=_positive(int),
         default=80,
         help="the solver's objective evaluations at most (Jacobians not counted)",
+    )
+    cal.add_argument(
+        "--harmonics",
+        type=_harmonics,
+        default=None,
+        metavar="K[,K...]",
+        help="harmonics k of the corrugation's wavelength wheelbase/k to fit, one fit each, "
+        "the best kept (default: fieldkit.studies.calibrate_vehicle.CORRUGATION_HARMONICS)",
     )
     cal.add_argument(
         "--section-only", action="store_true", help="fit only the section to the passive row"

@@ -44,15 +44,12 @@ def test_demo_builds_ingests_analyses_and_reports(tmp_path: Path) -> None:
     assert verdict_mismatches(lines, stats) == []
 
     # the observer against the campaign's truth, on the design model plus the field effects
-    # identified from the recordings: Er of the sprung velocity >= 90 %, of the unsprung
-    # velocity >= 85 % (the field vehicle's active runs reach 89-90 %: docs/field.md), mean
-    # over each controller's runs, every quantity listed per corner
+    # identified from the recordings: Er of the sprung and the unsprung velocity >= 90 %
+    # (issue 15), mean over each controller's runs, every quantity listed per corner
     obs = pd.read_csv(report.out_dir / "tables" / "observer_by_controller.csv")
     vel = obs[obs["quantity"].isin(["sprung velocity", "unsprung velocity"])]
     assert len(vel) == 6
-    sprung = vel["quantity"] == "sprung velocity"
-    assert (vel.loc[sprung, "er_pct"] >= 90.0).all(), vel.to_string()
-    assert (vel.loc[~sprung, "er_pct"] >= 85.0).all(), vel.to_string()
+    assert (vel["er_pct"] >= 90.0).all(), vel.to_string()
     assert {"er_fl", "er_fr", "er_rl", "er_rr", "er_wheel_band_pct"} <= set(obs.columns)
 
     # Table 4's passive row is a plain simulation of the paper preset (one seed here):

@@ -11,6 +11,7 @@ Filters, the reading of the upward step and the digital design: ``docs/analysis.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
@@ -229,6 +230,14 @@ def digital_weighting(
     m = oversample or max(1, math.ceil(INTERNAL_RATE_FACTOR * w.f2_hz / fs - 1e-9))
     if m < 1:
         raise ParameterError(f"oversample must be >= 1, got {oversample!r}")
+    d = _designed(w, fs, m)
+    return DigitalWeighting(d.spec, d.fs_hz, d.oversample, d.sos.copy())
+
+
+@functools.lru_cache(maxsize=64)
+def _designed(w: WeightingSpec, fs: float, m: int) -> DigitalWeighting:
+    """:func:`digital_weighting`'s design, once per weighting, rate and oversample (every
+    run of a campaign shares its rate; each caller gets its own copy of the sections)."""
     fs_int = fs * m
     sections = []
     for st in w.stages():

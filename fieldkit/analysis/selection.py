@@ -338,20 +338,23 @@ def _distance_series(run: Run, criteria: SelectionCriteria) -> _DistanceSeries:
 
 
 def _sliding_pearson(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Pearson correlation of ``a`` (length n) with every length-n window of ``b``.
+    """Pearson correlation of each row of ``a`` (c, n) with every length-n window of the
+    same row of ``b`` (c, m): (c, m - n + 1).
 
     Exact for each window: the numerator uses the demeaned ``a`` (its sum is zero, so the
     window mean of ``b`` drops out) and the window variance of ``b`` from running sums.
+    The rows go through one FFT correlation along the last axis.
     """
-    n = a.size
-    a0 = a - a.mean()
-    num = signal.correlate(b, a0, mode="valid", method="fft")
-    c1 = np.concatenate(([0.0], np.cumsum(b)))
-    c2 = np.concatenate(([0.0], np.cumsum(b * b)))
-    s1 = c1[n:] - c1[:-n]
-    s2 = c2[n:] - c2[:-n]
+    n = a.shape[1]
+    a0 = a - a.mean(axis=1, keepdims=True)
+    num = signal.fftconvolve(b, a0[:, ::-1], mode="valid", axes=1)
+    zero = np.zeros((b.shape[0], 1))
+    c1 = np.concatenate((zero, np.cumsum(b, axis=1)), axis=1)
+    c2 = np.concatenate((zero, np.cumsum(b * b, axis=1)), axis=1)
+    s1 = c1[:, n:] - c1[:, :-n]
+    s2 = c2[:, n:] - c2[:, :-n]
     var_b = np.maximum(s2 - s1 * s1 / n, 0.0)
-    den = math.sqrt(float(a0 @ a0)) * np.sqrt(var_b)
+    den = np.sqrt(np.einsum("ij,ij->i", a0, a0))[:, None] * np.sqrt(var_b)
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.where(den > 0, num / den, 0.0)
     return np.asarray(np.clip(r, -1.0, 1.0))
@@ -370,7 +373,7 @@ def _pair_similarity(
         return math.nan, math.nan
     a_seg = a.values[:, lo + lag - a.k0 : lo + lag - a.k0 + n]
     b_seg = b.values[:, lo - b.k0 : hi - b.k0]
-    r = np.vstack([_sliding_pearson(a_seg[i], b_seg[i]) for i in range(a_seg.shape[0])])
+    r = _sliding_pearson(a_seg, b_seg)
     mean_r = r.mean(axis=0)  # one lag for all channels: they share the road
     best = int(np.argmax(mean_r))  # first maximum: deterministic
     return float(mean_r[best]), float((best - lag) * step)
@@ -443,13 +446,15 @@ def select_best_runs(
         except AnalysisError as err:
             facts[rid].reason = str(err)
     cand = [rid for rid in cand if rid in series]
-    sim = pd.DataFrame(np.nan, index=cand, columns=cand)
-    lags = pd.DataFrame(np.nan, index=cand, columns=cand)
+    sim_a = np.full((len(cand), len(cand)), np.nan)
+    lags_a = np.full((len(cand), len(cand)), np.nan)
     for i, ra in enumerate(cand):
-        for rb in cand[i + 1 :]:
-            r, lag = _pair_similarity(series[ra], series[rb], c)
-            sim.loc[ra, rb] = sim.loc[rb, ra] = r
-            lags.loc[ra, rb], lags.loc[rb, ra] = lag, -lag
+        for j in range(i + 1, len(cand)):
+            r, lag = _pair_similarity(series[ra], series[cand[j]], c)
+            sim_a[i, j] = sim_a[j, i] = r
+            lags_a[i, j], lags_a[j, i] = lag, -lag
+    sim = pd.DataFrame(sim_a, index=cand, columns=cand)
+    lags = pd.DataFrame(lags_a, index=cand, columns=cand)
     temps = [facts[rid].oil_temp for rid in cand if facts[rid].oil_temp is not None]
     t_ref = c.oil_temperature_reference_degc
     if t_ref is None and temps:

@@ -1,12 +1,12 @@
 """The field section: a random ISO 8608 surface plus a narrow-band undulation of the tracks.
 
 The random part is a :class:`fieldkit.plant.road.section.RoadSection` at the plan's
-``roughness_gd_n0_m3``; the undulation is a corrugation of each wheel track centred on a
-wavelength of wheelbase / 3 (the rear wheels repeat what the front ones did, so it excites
-heave but hardly pitch), the two tracks partly correlated; it stays in the ruts when a run
-is offset sideways. Its amplitude, the roughness and the tracks' correlation are fitted to
-Table 6's passive row (:mod:`fieldkit.studies.calibrate_section`). Heights in m. Why two
-parts: ``docs/campaign.md``.
+``roughness_gd_n0_m3``; the undulation is a corrugation of each wheel track centred on the
+plan's wavelength, a harmonic of the wheelbase (the rear wheels repeat what the front ones
+did, so it excites heave but hardly pitch), the two tracks partly correlated; it stays in
+the ruts when a run is offset sideways. Its harmonic, amplitude, the roughness and the
+tracks' correlation are fitted to Table 6 (:mod:`fieldkit.studies.calibrate_vehicle`).
+Heights in m. Why two parts: ``docs/campaign.md``.
 """
 
 from __future__ import annotations

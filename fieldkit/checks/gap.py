@@ -27,7 +27,7 @@ from fieldkit.checks.road_reconstruction import RoadReconstructionSettings
 from fieldkit.core.errors import AnalysisError, ParameterError
 from fieldkit.core.executor import Executor, executor_from_options, map_runs
 from fieldkit.core.signals import BODY_SIGNALS
-from fieldkit.plant.field import EFFECT_NAMES, FieldEffects, apply_effects
+from fieldkit.plant.field import EFFECT_NAMES, FieldEffects, apply_effects, without_valve_side
 from fieldkit.plant.params import PlantParams
 from fieldkit.store.runstore import RunStore, worker_store
 
@@ -430,7 +430,10 @@ def field_gap(
                 fe = identified.field_effects(steps[:k])
                 if "payload" in steps[:k] and rid in payload:
                     fe = dataclasses.replace(fe, payload_kg=float(payload[rid]))
-                plan.append((steps[k - 1], fe))
+                if meta.controller == BASELINE:
+                    # the passive valves stay closed: a valve-side step is the step before
+                    fe = without_valve_side(fe)
+                plan.append((steps[k - 1], None if fe.is_design else fe))
             items.append(
                 ReplayItem(
                     str(store.root.absolute()),

@@ -200,6 +200,18 @@ class FieldEffects:
         return all(getattr(self, f.name) == 0.0 for f in fields(self) if f.name != "pump_layout")
 
 
+VALVE_SIDE: tuple[str, ...] = ("pump_shortfall", "valve_deadband", "valve_latency")
+"""Effects that act only through the valves' flow: none of them changes a passive run,
+whose valves stay closed (``without_valve_side``)."""
+
+
+def without_valve_side(fe: FieldEffects) -> FieldEffects:
+    """``fe`` with the :data:`VALVE_SIDE` effects off: the same vehicle for a passive run."""
+    return replace(
+        fe, **{effect_info(n).attribute: 0.0 for n in VALVE_SIDE}, pump_layout=PUMP_LAYOUTS[0]
+    )
+
+
 def pack_field(fe: FieldEffects, fs_hz: float, rated_flow_m3ps: float) -> np.ndarray:
     """The compiled effects as the float64 vector the engine reads (latency in steps of
     ``1/fs_hz`` [s]; the pump's flow from the valves' rated flow ``rated_flow_m3ps``

@@ -2,9 +2,14 @@
 
 :func:`calibrate_field_vehicle` fits six unpublished magnitudes to six figures: the
 section's random roughness Gd(n0), its wheel-track corrugation RMS and left/right
-correlation, and three field effects the design model leaves out (the pump shortfall, the
-valve latency and the tyres' stiffness change at the field's inflation pressure), so that
-the passive runs' mean RMS and AFSA-BP&T-S's mean improvement match Table 6 together.
+correlation, and the field effects the design model leaves out that the plan switches on
+among :data:`FITTED_EFFECTS` (pump shortfall, valve latency, tyre stiffness, valve
+deadband), so that the passive runs' mean RMS and AFSA-BP&T-S's mean improvement match
+Table 6 together. The corrugation's wavelength is one of the wheelbase's harmonics
+``wheelbase / k`` (:data:`CORRUGATION_HARMONICS`), at which the rear wheels repeat what the
+front ones did (the pitch null Table 6's passive pitch/body ratio asks for); it is a
+discrete unknown, so each harmonic gets its own continuous fit and the one that misses
+least is kept.
 Every effect stays inside its stated physical range (:data:`fieldkit.plant.field.EFFECTS`):
 a bounded least-squares fit (``scipy.optimize.least_squares``, trust region reflective) on
 the mean true RMS of the plan's runs, simulated as the campaign drives them with common
@@ -30,6 +35,7 @@ from fieldkit.core.errors import ParameterError
 from fieldkit.core.paper import TABLE6
 from fieldkit.core.signals import BODY_SIGNALS
 from fieldkit.plant.field import effect_info
+from fieldkit.plant.params import get_preset
 
 ACTIVE = "afsa-bp-ts"
 """The controller whose Table 6 row is the active target."""
@@ -47,7 +53,10 @@ def fitted_effects(plan: CampaignPlan) -> tuple[str, ...]:
     return tuple(n for n in FITTED_EFFECTS if n in plan.field_vehicle.on)
 
 
-"""Effects fitted to the active row, in the order of the unknowns after the section's."""
+CORRUGATION_HARMONICS: tuple[int, ...] = (1, 2, 3, 4)
+"""Harmonics k of the corrugation's wavelength ``wheelbase / k`` [m] the calibration tries
+(4.6, 2.3, 1.53 and 1.15 m on the paper sprayer: 0.9-3.6 Hz at 15 km/h, the band of the
+body modes a track's corrugation prints at)."""
 SECTION_PARAMETERS: tuple[str, str, str] = (
     "roughness_gd_n0_m3",
     "corrugation_rms_m",
@@ -126,7 +135,11 @@ class VehicleCalibration:
     evaluations: int
     """Objective evaluations made, the Jacobians' included."""
     history: list[dict[str, float]] = field(default_factory=list)
-    """Unknowns and figures at every evaluation."""
+    """Harmonic, unknowns and figures at every evaluation of every harmonic's fit."""
+    harmonic: int = 3
+    """Harmonic k of the wheelbase the corrugation's wavelength is (``wheelbase / k``)."""
+    harmonic_costs: dict[int, float] = field(default_factory=dict)
+    """Least-squares cost (half the sum of squared residuals) of each harmonic's best fit."""
 
     @property
     def misses(self) -> list[str]:
@@ -149,7 +162,8 @@ class VehicleCalibration:
         f = self.fitted
         return (
             f"[section]\nroughness_gd_n0_m3 = {f['roughness_gd_n0_m3']!r}\n"
-            f"[section.corrugation]\nrms_m = {f['corrugation_rms_m']!r}\n"
+            f"[section.corrugation]\nwavelength_m = {f['corrugation_wavelength_m']!r}\n"
+            f"rms_m = {f['corrugation_rms_m']!r}\n"
             f"left_right_correlation = {f['corrugation_left_right_correlation']!r}\n"
             "[field_vehicle]\n"
             + "\n".join(f"{effect_info(n).attribute} = {f[n]!r}" for n in FITTED_EFFECTS if n in f)
@@ -177,6 +191,11 @@ class VehicleCalibration:
             + " %; "
             + " / ".join(f"{v - t:+.1f}" for v, t in zip(a, at, strict=True))
             + " points)",
+            "  corrugation wavelength: wheelbase / k, least-squares cost by k: "
+            + ", ".join(
+                f"{k}: {c:.3g}" + (" (kept)" if k == self.harmonic else "")
+                for k, c in sorted(self.harmonic_costs.items())
+            ),
             "  fitted magnitudes (physical range):",
         ]
         for name, value in self.fitted.items():
@@ -193,6 +212,7 @@ def calibrate_field_vehicle(
     n_runs: int = 4,
     max_evaluations: int = 80,
     tolerance_points: float = 3.0,
+    harmonics: tuple[int, ...] = CORRUGATION_HARMONICS,
 ) -> VehicleCalibration:
     """Fit the section and the valve-side field effects to Table 6's passive and
     AFSA-BP&T-S rows (module docstring).
@@ -211,6 +231,9 @@ def calibrate_field_vehicle(
     tolerance_points
         The fit must reach every active figure within this many points and every
         passive figure within 5 % [points].
+    harmonics
+        Harmonics k of the corrugation's wavelength ``wheelbase / k`` tried, one fit each
+        (:data:`CORRUGATION_HARMONICS`); the fit of least cost is returned.
 
     Returns
     -------
@@ -227,7 +250,40 @@ def calibrate_field_vehicle(
             f"{base.source}: [runs] controllers must include 'passive' and {ACTIVE!r} to "
             "calibrate against Table 6"
         )
-    p = base.with_runs(max(base.runs.runs_per_controller, n_runs + len(base.faults)))
+    if not harmonics or any(int(k) != k or k < 1 for k in harmonics):
+        raise ParameterError(
+            f"calibrate_field_vehicle: harmonics = {harmonics!r}; give whole numbers >= 1 "
+            "(the corrugation's wavelength is wheelbase / k)"
+        )
+    wheelbase = get_preset(base.sprayer.preset).sprayer.wheelbase_m
+    fits = []
+    for k in sorted(set(harmonics)):
+        sec = base.section
+        cor = dataclasses.replace(sec.corrugation, wavelength_m=wheelbase / k)
+        trial = dataclasses.replace(base, section=dataclasses.replace(sec, corrugation=cor))
+        fits.append(_calibrate(trial, base, k, n_runs, max_evaluations, tolerance_points))
+    best = min(fits, key=lambda c: c.harmonic_costs[c.harmonic])
+    costs = {c.harmonic: c.harmonic_costs[c.harmonic] for c in fits}
+    return dataclasses.replace(
+        best,
+        harmonic_costs=costs,
+        evaluations=sum(c.evaluations for c in fits),
+        history=[row for c in fits for row in c.history],
+    )
+
+
+def _calibrate(
+    start: CampaignPlan,
+    base: CampaignPlan,
+    harmonic: int,
+    n_runs: int,
+    max_evaluations: int,
+    tolerance_points: float,
+) -> VehicleCalibration:
+    """One continuous fit of :func:`calibrate_field_vehicle` from ``start`` (the plan with
+    the corrugation at ``wheelbase / harmonic``); ``base`` gives the runs and faults of
+    the returned plan."""
+    p = start.with_runs(max(start.runs.runs_per_controller, n_runs + len(start.faults)))
     sec, fv = p.section, p.field_vehicle
     x0 = [
         math.log(sec.roughness_gd_n0_m3),
@@ -239,15 +295,15 @@ def calibrate_field_vehicle(
     names = fitted_effects(p)
     if not names:
         raise ParameterError(
-            f"{base.source}: [field_vehicle] on switches none of {', '.join(FITTED_EFFECTS)} "
+            f"{start.source}: [field_vehicle] on switches none of {', '.join(FITTED_EFFECTS)} "
             "on; the calibration fits those of them the plan switches on"
         )
     for name in names:
         info = effect_info(name)
         r_lo, r_hi = info.range
-        start = float(getattr(fv, info.attribute))
+        now = float(getattr(fv, info.attribute))
         mid = r_lo + 0.3 * (r_hi - r_lo)
-        x0.append((start if start > r_lo else mid) / _SCALE[name])
+        x0.append((now if now > r_lo else mid) / _SCALE[name])
         lo.append(r_lo / _SCALE[name])
         hi.append(r_hi / _SCALE[name])
     passive_t, active_t = _targets()
@@ -262,7 +318,7 @@ def calibrate_field_vehicle(
             ra = mean_rms(trial, ACTIVE, n_runs)
             imp = 100.0 * (1.0 - ra / rp)
             cache[key] = (rp, imp)
-            row = {f"x{j}": float(v) for j, v in enumerate(x)}
+            row = {"harmonic": float(harmonic)} | {f"x{j}": float(v) for j, v in enumerate(x)}
             row |= {f"passive_{s}": float(v) for s, v in zip(BODY_SIGNALS, rp, strict=False)}
             row |= {f"improvement_{s}": float(v) for s, v in zip(BODY_SIGNALS, imp, strict=False)}
             history.append(row)
@@ -285,6 +341,7 @@ def calibrate_field_vehicle(
     best = _with(p, sol.x, names)
     rp, imp = figures(sol.x)
     fitted = {
+        "corrugation_wavelength_m": best.section.corrugation.wavelength_m,
         "roughness_gd_n0_m3": best.section.roughness_gd_n0_m3,
         "corrugation_rms_m": best.section.corrugation.rms_m,
         "corrugation_left_right_correlation": best.section.corrugation.left_right_correlation,
@@ -306,4 +363,6 @@ def calibrate_field_vehicle(
         tolerance_points=tolerance_points,
         evaluations=len(history),
         history=history,
+        harmonic=harmonic,
+        harmonic_costs={harmonic: float(sol.cost)},
     )

@@ -140,10 +140,15 @@ def test_sliding_pearson_matches_corrcoef() -> None:
     rng = np.random.default_rng(0)
     b = np.cumsum(rng.standard_normal(300))
     a = b[40:240] + 0.3 * rng.standard_normal(200)
-    r = _sliding_pearson(a, b)
-    ref = [np.corrcoef(a, b[k : k + a.size])[0, 1] for k in range(b.size - a.size + 1)]
-    np.testing.assert_allclose(r, ref, rtol=0, atol=1e-10)  # FFT round-off only
-    assert int(np.argmax(r)) == 40
+    b2 = -2.0 * b[::-1]  # a second channel, scored on its own row
+    a2 = b2[10:210] + 0.1 * rng.standard_normal(200)
+    r = _sliding_pearson(np.vstack([a, a2]), np.vstack([b, b2]))
+    assert r.shape == (2, b.size - a.size + 1)
+    for row, (x, y) in zip(r, ((a, b), (a2, b2)), strict=True):
+        ref = [np.corrcoef(x, y[k : k + x.size])[0, 1] for k in range(y.size - x.size + 1)]
+        np.testing.assert_allclose(row, ref, rtol=0, atol=1e-10)  # FFT round-off only
+    assert int(np.argmax(r[0])) == 40
+    assert int(np.argmax(r[1])) == 10
 
 
 def test_missing_oil_temperature_scores_zero_with_a_note() -> None:

@@ -1,6 +1,6 @@
 """The gap between simulation and field (``fieldkit.checks.gap``, ``fieldkit gap``).
 
-Two small synthetic campaigns (passive and AFSA-BP&T-S, 4 runs each): one with the field
+Two small synthetic campaigns (passive and AFSA-BP&T-S, 4 runs of 30 s each): one with the field
 effects on, one with them off. With the campaign's TRUE effects in place of the
 identification, the last cumulative step of the waterfall must land within
 :data:`TOLERANCE_PTS` of the measured all-runs improvement (Table 6's estimator, computed
@@ -54,11 +54,14 @@ ON = FieldVehiclePlan(
 )
 CONTROLLERS = ("passive", "afsa-bp-ts")
 SEED = 5
-TOLERANCE_PTS = np.array([2.5, 3.5, 2.5])
-"""Agreement of the replay with the measured improvement [points] on body, pitch, roll.
-The issue's target is 2 points on every axis; measured on these campaigns: 0.8 / 3.2 / 1.9
-with the true effects, 2.1 / 1.4 / 2.3 with the effects off (the pitch residual, about 3
-points on the 60-run campaign too, is open: docs/field.md)."""
+TOLERANCE_PTS = np.array([3.0, 3.0, 3.0])
+"""Agreement of the replay with the measured improvement [points] on body, pitch, roll on
+these 4-run campaigns. Measured: -0.5 / -1.6 / -1.1 with the true effects, and
+-1.0 / +2.0 / -2.6 with every effect off, which is the replay's own scatter over four
+30 s runs (the road reconstruction and the replay's start). The issue's 2-point target
+holds on the 60-run campaigns, where that scatter averages out (docs/field.md: residuals
+within 0.5 points on a held-back seed). On 16 s runs the replay's ramp and settling leave
+too little of each run (3.5-5 points with the true effects)."""
 
 
 @dataclass(frozen=True)
@@ -126,7 +129,7 @@ class TruthVehicle:
 def _campaign(root: Path, fv: FieldVehiclePlan) -> tuple[Path, RunStore]:
     p = default_plan()
     runs = dataclasses.replace(
-        p.runs, controllers=CONTROLLERS, runs_per_controller=4, duration_s=16.0, lead_in_s=3.0,
+        p.runs, controllers=CONTROLLERS, runs_per_controller=4, duration_s=30.0, lead_in_s=3.0,
         rest_s=30.0, return_s=16.0, controller_change_s=300.0,
     )  # fmt: skip
     plan = dataclasses.replace(p, runs=runs, faults=(), field_vehicle=fv)

@@ -21,6 +21,7 @@ from fieldkit.plant.field import (
     seal_friction,
     spool_deadband,
     with_payload,
+    without_valve_side,
 )
 from fieldkit.plant.linear import linearise
 from fieldkit.plant.params import get_preset
@@ -69,6 +70,22 @@ def test_all_zero_effects_are_the_design_model(road) -> None:  # type: ignore[no
     assert np.array_equal(a.x, b.x)
     assert np.array_equal(a.valve_opening, b.valve_opening)
     assert not np.any(b.friction_force_n)
+
+
+def test_valve_side_effects_leave_a_passive_run_alone(road) -> None:  # type: ignore[no-untyped-def]
+    """The valves of a passive run stay closed, so the pump, the deadband and the latency
+    change none of its bits (the gap analysis replays its passive runs without them)."""
+    fe = FieldEffects(
+        payload_kg=250.0, seal_friction_n=300.0, pump_shortfall=0.8, pump_layout="axle",
+        valve_deadband=0.2, valve_latency_s=0.013,
+    )  # fmt: skip
+    a = simulate(PAPER.with_(field_effects=fe), road, None, actuator="valve")
+    stripped = without_valve_side(fe)
+    assert (stripped.payload_kg, stripped.seal_friction_n) == (250.0, 300.0)
+    assert stripped.pump_shortfall == stripped.valve_deadband == stripped.valve_latency_s == 0.0
+    b = simulate(PAPER.with_(field_effects=stripped), road, None, actuator="valve")
+    assert np.array_equal(a.x, b.x)
+    assert np.array_equal(a.acc, b.acc)
 
 
 def test_engine_friction_is_the_closed_form_and_not_in_the_pressure(road) -> None:  # type: ignore[no-untyped-def]

@@ -57,15 +57,15 @@ def test_calibration_recovers_the_fit_from_a_perturbed_start() -> None:
 
 
 def test_shipped_plan_holds_the_joint_fit_it_documents() -> None:
-    """The default plan holds ``fieldkit campaign calibrate --runs 3``'s result (the section
+    """The default plan holds ``fieldkit campaign calibrate``'s result (4 runs; the section
     fitted with the field vehicle, docs/field.md): its passive runs within 5 % of Table 6
     and the figures the plan's header states."""
     from fieldkit.core.paper import TABLE6_PASSIVE
     from fieldkit.studies.calibrate_vehicle import mean_rms
 
     plan = default_plan()
-    rp = mean_rms(plan, "passive", 3)
-    ra = mean_rms(plan, "afsa-bp-ts", 3)
+    rp = mean_rms(plan, "passive", 4)
+    ra = mean_rms(plan, "afsa-bp-ts", 4)
     assert np.all(np.abs(rp / np.asarray(TABLE6_PASSIVE) - 1.0) < 0.05)
-    assert tuple(rp) == pytest.approx((1.803, 0.947, 0.349), abs=1e-3)
-    assert tuple(100.0 * (1.0 - ra / rp)) == pytest.approx((26.8, 20.7, 16.9), abs=0.05)
+    assert tuple(rp) == pytest.approx((1.831, 0.926, 0.356), abs=1e-3)
+    assert tuple(100.0 * (1.0 - ra / rp)) == pytest.approx((18.1, 22.9, 28.2), abs=0.05)
