@@ -5,7 +5,8 @@ run is 50 s at the analysis rate of 200 Hz (10 000 samples); the observer is set
 report's check sets it up for a run with every Table 5 sensor (``fieldkit.checks.observe.
 recorded_tuning``: sensor low-passes and offsets as states), passive and under the valve,
 and at the 1 kHz of the Fig. 5 study. Times are CPU time of this process
-(``time.process_time``), the median of ``--repeat`` runs after one compiling run, each also
+(``time.process_time``), the median of ``--repeat`` runs after one compiling run (also on a
+field vehicle's plant: the identified seal friction and valve effects in the model), each also
 as a ratio to the linear steady-state filter and to filterpy's time-varying linear filter
 measured in the same session; on a recorded run also the offline heave channel
 (:func:`fieldkit.checks.observe.heave_channel`). The per-sample time is the cost of one
@@ -38,6 +39,7 @@ from fieldkit.control.kernels import control_step
 from fieldkit.control.observer import KalmanObserver, KalmanTuning, plant_model
 from fieldkit.control.observer_nonlinear import NonlinearObserver, NonlinearTuning
 from fieldkit.core import signals as sig
+from fieldkit.plant.field import FieldEffects, apply_effects
 from fieldkit.plant.params import PlantParams, get_preset
 
 
@@ -131,22 +133,31 @@ def _offline(plant: PlantParams, repeat: int) -> None:
     area = plant.hps.area_rodless_m2
     filters, biases = sensor_models()
     recorded = {"filters": filters, "biases": biases}
-    cases: tuple[tuple[str, float, bool, dict[str, Any]], ...] = (
-        ("recorded run, passive", 200.0, False, recorded),
-        ("recorded run, valve", 200.0, True, recorded),
-        ("Fig. 5 study, passive", 1000.0, False, {}),
-        ("Fig. 5 study, valve", 1000.0, True, {}),
+    # the report's observer on a field vehicle: the identified payload, seal friction and
+    # valve-side effects in its model (the demo's magnitudes, docs/field.md)
+    field = apply_effects(
+        plant,
+        FieldEffects(
+            payload_kg=370.0, seal_friction_n=300.0, pump_shortfall=0.77, valve_deadband=0.19
+        ),
+    )
+    cases: tuple[tuple[str, float, bool, dict[str, Any], PlantParams], ...] = (
+        ("recorded run, passive", 200.0, False, recorded, plant),
+        ("recorded run, valve", 200.0, True, recorded, plant),
+        ("field vehicle, valve", 200.0, True, recorded, field),
+        ("Fig. 5 study, passive", 1000.0, False, {}, plant),
+        ("Fig. 5 study, valve", 1000.0, True, {}, plant),
     )
     print(f"{'case':<24} {'rate':>6} {'n':>3} {'nonlinear':>10} {'per tick':>9} "
           f"{'lin. steady':>11} {'ratio':>6} {'filterpy':>9} {'ratio':>6}")  # fmt: skip
-    for label, rate, valve, extra in cases:
+    for label, rate, valve, extra, model in cases:
         dt = 1.0 / rate
         n = round(50.0 * rate)
         y = _record(n, static, area, 1)
         spool = np.zeros((n, 4))
         if valve:
             spool[:] = np.clip(np.random.default_rng(2).normal(0.0, 0.5, (n, 4)), -1, 1)
-        ekf = NonlinearObserver(plant, NonlinearTuning(valve=valve, **extra), dt)
+        ekf = NonlinearObserver(model, NonlinearTuning(valve=valve, **extra), dt)
         t_nl = _cpu(functools.partial(ekf.run, y, None, spool), repeat)
         kal = KalmanTuning()
         lin = KalmanObserver(plant_model(plant, kal), kal, dt)
@@ -162,7 +173,8 @@ def _offline(plant: PlantParams, repeat: int) -> None:
             res = ekf.run(y, None, spool)
             acc = y[:, sig.Y_CORNER_ACC : sig.Y_CORNER_ACC + 4]
             acc = acc - acc.mean(axis=0)
-            t_hc = _cpu(functools.partial(heave_channel, res, acc, rate), repeat)
+            levers = plant.sprayer.corner_lever_m
+            t_hc = _cpu(functools.partial(heave_channel, res, acc, rate, levers), repeat)
             print(f"{'  + heave channel':<24} {rate:>5.0f}H {'':>3} {t_hc:>9.3f}s")
 
 
