@@ -136,3 +136,14 @@ def test_linear_gains_provenance_is_the_command_that_rebuilds_them(
     assert args.linear
     assert args.max_evals == max_evals
     assert (args.actuator,) == actuators if len(actuators) == 1 else args.actuator is None
+
+
+@pytest.mark.parametrize("value", ["0", "2,x", "", "2.5", "-1,3"])
+def test_calibrate_refuses_bad_harmonics_before_any_work(
+    value: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``fieldkit campaign calibrate --harmonics`` takes whole numbers >= 1 only; anything
+    else is a usage error naming the value, before a single run is simulated."""
+    line = _usage_error(["campaign", "calibrate", f"--harmonics={value}"], capsys)
+    assert "--harmonics" in line
+    assert repr(value) in line
