@@ -1,6 +1,6 @@
 """Calibrate the field vehicle and its section to Table 6's passive and AFSA-BP&T-S rows.
 
-:func:`calibrate_field_vehicle` fits six unpublished magnitudes to six figures: the
+:func:`calibrate_field_vehicle` fits unpublished magnitudes to Table 6's six figures: the
 section's random roughness Gd(n0), its wheel-track corrugation RMS and left/right
 correlation, and the field effects the design model leaves out that the plan switches on
 among :data:`FITTED_EFFECTS` (pump shortfall, valve latency, tyre stiffness, valve
@@ -13,8 +13,9 @@ least is kept.
 Every effect stays inside its stated physical range (:data:`fieldkit.plant.field.EFFECTS`):
 a bounded least-squares fit (``scipy.optimize.least_squares``, trust region reflective) on
 the mean true RMS of the plan's runs, simulated as the campaign drives them with common
-random numbers. The payload, the seal friction and the valve deadband stay at the plan's
-stated (assumed) values: six figures cannot separate more than six unknowns. The
+random numbers. The payload and the seal friction stay at the plan's stated (assumed)
+values: they act on the passive runs as much as on the active ones, and six figures cannot
+separate them from the section. The
 controllers are never retuned: they are the design model's. ``fieldkit campaign
 calibrate`` runs it; the fit and its outcome: ``docs/field.md``.
 """
