@@ -47,12 +47,14 @@ Identified = tuple[IdentifiedVehicle, dict[str, Any]]
 """What the campaign fixtures give: the identified vehicle and the campaign's truth."""
 
 
-def _plan(fv: FieldVehiclePlan, controllers: tuple[str, ...], runs: int) -> CampaignPlan:
+def _plan(
+    fv: FieldVehiclePlan, controllers: tuple[str, ...], runs: int, duration_s: float = 16.0
+) -> CampaignPlan:
     p = default_plan()
     return dataclasses.replace(
         p,
         runs=dataclasses.replace(
-            p.runs, controllers=controllers, runs_per_controller=runs, duration_s=16.0,
+            p.runs, controllers=controllers, runs_per_controller=runs, duration_s=duration_s,
             lead_in_s=2.0, rest_s=10.0, return_s=10.0, controller_change_s=60.0,
         ),
         faults=(),
@@ -80,7 +82,11 @@ def set_a(tmp_path_factory: pytest.TempPathFactory) -> tuple[IdentifiedVehicle, 
 
 @pytest.fixture(scope="session")
 def set_b(tmp_path_factory: pytest.TempPathFactory) -> tuple[IdentifiedVehicle, dict[str, object]]:
-    store, truth = _campaign(tmp_path_factory.mktemp("ident_b"), _plan(SET_B, ("bp-ts",), 1), 33)
+    # one 30 s run: on a single 16 s run the deadband comes out 27 % low (0.087 for 0.12),
+    # on 30 s 20 % low; the fit's systematic part on this set (docs/field.md)
+    store, truth = _campaign(
+        tmp_path_factory.mktemp("ident_b"), _plan(SET_B, ("bp-ts",), 1, 30.0), 33
+    )
     return identify_effects(store, PLANT, workers=1), truth
 
 

@@ -82,8 +82,10 @@ def test_campaign_run_from_cold_start_within_half_a_degree(
     assert _rms_deg(e_pitch) < BOUND_DEG, figures
     assert _rms_deg(e_roll[:600]) < 2 * BOUND_DEG, figures  # the cold start itself
     assert _rms_deg(e_pitch[:600]) < 2 * BOUND_DEG, figures
-    # the estimate follows the motion, not just the mean: error well below the signal
-    assert np.std(e_pitch) < 0.7 * np.std(pitch), figures
+    # the estimate follows the motion, not just the mean: error well below the signal, on
+    # the axis the section moves most (the corrugation's pitch null leaves pitch small)
+    err, motion = max(((e_pitch, pitch), (e_roll, roll)), key=lambda pair: np.std(pair[1]))
+    assert np.std(err) < 0.7 * np.std(motion), figures
     print(figures)
     # the sensor model's gyro has a bias (0.1 deg/s class), and the estimate removes it
     true_bias = np.asarray(bias["gyro"])
